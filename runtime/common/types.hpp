@@ -1,0 +1,63 @@
+// Plain data passed between the runtime's stages. Joint arrays are in the robot
+// config's motor order and sized once at configure time (no allocation per tick).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace handoff {
+
+// Indices into the 10-D planner command c = [vx, vy, wz, z, pL(3), pR(3)].
+enum CommandIndex : int {
+  kVx = 0, kVy = 1, kWz = 2, kHeight = 3,
+  kLeftWristX = 4, kLeftWristY = 5, kLeftWristZ = 6,
+  kRightWristX = 7, kRightWristY = 8, kRightWristZ = 9,
+};
+constexpr int kCommandDim = 10;
+using CommandVector = std::array<double, kCommandDim>;
+
+struct ImuState {
+  std::array<double, 4> quat_wxyz{1.0, 0.0, 0.0, 0.0};  // IMU orientation in the world
+  std::array<double, 3> gyro{};                          // rad/s, IMU frame
+  std::array<double, 3> accel{};                         // m/s^2, IMU frame
+};
+
+struct RobotState {
+  int64_t time_ns = 0;  // robot or sim clock
+  int64_t tick = 0;     // sender's tick; lockstep replies echo it
+  ImuState imu;
+  std::vector<double> q, dq, tau;  // motor order
+
+  void resize(int num_joints) { q.assign(num_joints, 0.0); dq.assign(num_joints, 0.0); tau.assign(num_joints, 0.0); }
+};
+
+// PD targets for the motor drivers: tau = kp (q - q_meas) + kd (dq - dq_meas) + tau_ff.
+struct JointCommand {
+  int64_t time_ns = 0;
+  int64_t tick = 0;
+  std::vector<double> q, dq, kp, kd, tau_ff;  // motor order
+
+  void resize(int num_joints) {
+    q.assign(num_joints, 0.0); dq.assign(num_joints, 0.0); kp.assign(num_joints, 0.0);
+    kd.assign(num_joints, 0.0); tau_ff.assign(num_joints, 0.0);
+  }
+};
+
+// The safety state machine's modes (values are stable: they go into logs).
+enum class SafetyMode : int8_t { kPassive = 0, kStandUp = 1, kPolicy = 2, kDamp = 3 };
+
+enum class OperatorRequest : int8_t {
+  kStart,   // PASSIVE -> STAND_UP (-> POLICY when configured to)
+  kPolicy,  // STAND_UP (done) -> POLICY
+  kStop,    // POLICY -> STAND_UP (hold the default pose)
+  kDamp,    // any -> DAMP
+  kEstop,   // any -> DAMP, latched until reset
+  kReset,   // DAMP -> PASSIVE
+};
+
+const char* to_string(SafetyMode mode);
+bool parse_operator_request(const std::string& text, OperatorRequest* out);
+
+}  // namespace handoff

@@ -1,0 +1,104 @@
+// The controller: command gate -> observation -> policy -> action -> tracker, with
+// the safety state machine deciding what reaches the motors. One instance drives
+// the real robot, the sim bridge and Python evaluation (through the bindings).
+//
+// Lifecycle (ros2_control style): configure() -> activate() -> update()* -> deactivate().
+// update() runs at the tracker rate; the policy runs every
+// round(control_period / tracker_period) ticks while in POLICY mode.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "common/policy_contract.hpp"
+#include "common/robot_config.hpp"
+#include "common/types.hpp"
+
+namespace handoff {
+
+struct SafetyThresholds {
+  double max_tilt_rad = 1.0;            // angle between the IMU's z axis and world up
+  double joint_velocity_factor = 1.5;   // fault when |dq| > factor * velocity_limit
+  double state_timeout_s = 0.05;        // robot state older than this -> fault
+};
+
+struct ControllerConfig {
+  double tracker_rate_hz = 500.0;
+  double command_timeout_s = 0.5;       // older commands decay to the contract's hold command
+  double command_decay_s = 0.5;         // linear blend to the hold command over this time
+  double stand_up_duration_s = 2.0;     // PASSIVE/DAMP -> default pose interpolation time
+  bool auto_policy_after_stand_up = true;
+  double damping_kd_scale = 1.0;        // DAMP/PASSIVE: kp = 0, kd = scale * config kd
+  SafetyThresholds safety;
+
+  static ControllerConfig load(const std::string& yaml_path);  // the `controller:` section
+};
+
+struct SafetyEvent {
+  int64_t time_ns = 0;
+  int64_t tick = 0;
+  SafetyMode from = SafetyMode::kPassive, to = SafetyMode::kPassive;
+  std::string reason;
+};
+
+struct CommandStats {
+  int64_t accepted = 0, rejected = 0, clamped = 0;
+};
+
+// What the last update() did, for telemetry; refreshed in place every tick.
+struct TickTelemetry {
+  int64_t time_ns = 0;
+  int64_t tick = 0;
+  SafetyMode mode = SafetyMode::kPassive;
+  bool policy_ran = false;
+  CommandVector command{};             // as used (after validation / decay)
+  std::vector<double> action;          // raw policy output (policy order)
+  std::vector<double> joint_target;    // motor order
+  std::vector<float> observation;      // last policy input
+  double obs_us = 0.0, policy_us = 0.0, tick_us = 0.0;
+  int64_t overruns = 0;
+};
+
+enum class CommandStatus { kAccepted, kClamped, kRejected };
+
+class Controller {
+ public:
+  Controller();
+  ~Controller();
+  Controller(const Controller&) = delete;
+  Controller& operator=(const Controller&) = delete;
+
+  // Loads the ONNX session, checks the contract against the robot and the graph,
+  // and preallocates every buffer. Throws ConfigError/ContractError.
+  void configure(const RobotConfig& robot, const PolicyContract& contract, const ControllerConfig& config);
+  void activate(int64_t time_ns);   // enters PASSIVE
+  void deactivate();                // leaves the controller in DAMP
+
+  // One tracker tick. Returns the command for the motors (motor order). Never throws;
+  // any internal failure becomes a DAMP transition with its reason.
+  const JointCommand& update(int64_t time_ns, int64_t period_ns, const RobotState& state);
+
+  // Planner command. Non-finite -> rejected (previous command kept); out of range ->
+  // clamped. Both counted and reported.
+  CommandStatus set_command(const CommandVector& command, int64_t time_ns);
+  void request(OperatorRequest request, int64_t time_ns, const std::string& reason = "operator");
+
+  SafetyMode mode() const;
+  const TickTelemetry& telemetry() const;
+  const CommandStats& command_stats() const;
+  // Safety transitions since the last call, oldest first (bounded queue).
+  bool pop_event(SafetyEvent* event);
+  void add_overrun();  // the loop reports a missed deadline
+
+  const RobotConfig& robot() const;
+  const PolicyContract& contract() const;
+  const ControllerConfig& config() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace handoff
