@@ -46,6 +46,11 @@ set_target_properties(onnxruntime::onnxruntime PROPERTIES
 # --- LCM (PyPI wheel: lcm-gen, headers, static liblcm and a CMake config)
 set(lcm_DIR "${HANDOFF_SITE_PACKAGES}/lib/lcm/cmake")
 find_package(lcm CONFIG REQUIRED)
+# The wheel's config exports plain `lcm` (shared) and `lcm-static`; give the rest of
+# the build one namespaced name.
+if(NOT TARGET lcm::lcm)
+  add_library(lcm::lcm ALIAS lcm)
+endif()
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(GLIB2 REQUIRED IMPORTED_TARGET glib-2.0)
 

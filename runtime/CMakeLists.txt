@@ -30,6 +30,8 @@ add_library(handoff_runtime STATIC ${_runtime_sources})
 target_include_directories(handoff_runtime PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}")
 target_link_libraries(handoff_runtime
   PUBLIC Eigen3::Eigen yaml-cpp onnxruntime::onnxruntime mujoco::mujoco handoff_lcm_types Threads::Threads)
+# `pkg:` ONNX references resolve here unless $HANDOFF_SITE_PACKAGES overrides it.
+target_compile_definitions(handoff_runtime PRIVATE HANDOFF_DEFAULT_SITE_PACKAGES="${HANDOFF_SITE_PACKAGES}")
 
 # handoff-runtime: the deployed controller process (LCM planner link, robot/sim link).
 file(GLOB _app_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/app/*.cpp")
@@ -44,6 +46,24 @@ if(_bridge_sources)
   list(FILTER _bridge_sources EXCLUDE REGEX ".*/main\\.cpp$")
   add_library(handoff_sim_bridge STATIC ${_bridge_sources})
   target_link_libraries(handoff_sim_bridge PUBLIC handoff_runtime mujoco::mujoco)
+
+  # The bridge's scene, generated from the robot YAML and mjlab's G1 at build time
+  # (python/handoff_tools/sim/scene.py). Tests find it through HANDOFF_SCENE_XML.
+  set(HANDOFF_ROBOT_YAML "${CMAKE_SOURCE_DIR}/config/robots/g1_29dof.yaml")
+  set(HANDOFF_SCENE_XML "${CMAKE_BINARY_DIR}/scene/g1_scene.xml")
+  add_custom_command(
+    OUTPUT "${HANDOFF_SCENE_XML}"
+    COMMAND ${CMAKE_COMMAND} -E env "PYTHONPATH=${CMAKE_SOURCE_DIR}/python"
+            "${HANDOFF_PYTHON}" -m handoff_tools.sim.scene --robot "${HANDOFF_ROBOT_YAML}" --out "${HANDOFF_SCENE_XML}"
+    DEPENDS "${CMAKE_SOURCE_DIR}/python/handoff_tools/sim/scene.py" "${HANDOFF_ROBOT_YAML}"
+    COMMENT "handoff_tools.sim.scene -> ${HANDOFF_SCENE_XML}")
+  add_custom_target(handoff_scene ALL DEPENDS "${HANDOFF_SCENE_XML}")
+  add_dependencies(handoff_sim_bridge handoff_scene)
+  target_compile_definitions(handoff_sim_bridge PUBLIC HANDOFF_SCENE_XML="${HANDOFF_SCENE_XML}")
+  # For the multi-process tests (they skip when a binary is missing).
+  target_compile_definitions(handoff_sim_bridge PUBLIC
+    HANDOFF_SIM_BRIDGE_EXE="${CMAKE_CURRENT_BINARY_DIR}/handoff-sim-bridge"
+    HANDOFF_RUNTIME_EXE="${CMAKE_CURRENT_BINARY_DIR}/handoff-runtime")
   add_executable(handoff-sim-bridge "${CMAKE_CURRENT_SOURCE_DIR}/sim_bridge/main.cpp")
   target_link_libraries(handoff-sim-bridge PRIVATE handoff_sim_bridge)
 endif()

@@ -86,6 +86,10 @@ struct PolicyContract {
   // Throws ContractError naming the first mismatch (robot name, joint names, gains
   // beyond tolerance, default pose, observation dims vs input shape, ...).
   void validate_against(const RobotConfig& robot) const;
+  // Throws ContractError unless control_period_s is a whole number (>= 1) of tracker ticks.
+  void validate_timing(double tracker_rate_hz) const;
+  // Tracker ticks per policy step: round(control_period_s * tracker_rate_hz).
+  int decimation(double tracker_rate_hz) const;
 };
 
 // Where `pkg:` references resolve: $HANDOFF_SITE_PACKAGES, else the build's venv.

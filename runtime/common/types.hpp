@@ -58,6 +58,7 @@ enum class OperatorRequest : int8_t {
 };
 
 const char* to_string(SafetyMode mode);
+const char* to_string(OperatorRequest request);  // the text parse_operator_request accepts
 bool parse_operator_request(const std::string& text, OperatorRequest* out);
 
 }  // namespace handoff

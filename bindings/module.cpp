@@ -1,0 +1,224 @@
+// Python bindings: the same controller code the robot runs, in-process, so Python
+// evaluation and training step the deployment path with no IPC.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <stdexcept>
+
+#include "common/policy_contract.hpp"
+#include "common/robot_config.hpp"
+#include "common/types.hpp"
+#include "controller/controller.hpp"
+#include "observation/observation_builder.hpp"
+
+namespace py = pybind11;
+using namespace handoff;
+
+namespace {
+
+std::vector<double> to_vector(const py::array_t<double, py::array::c_style | py::array::forcecast>& a,
+                              size_t expected, const char* what) {
+  if (static_cast<size_t>(a.size()) != expected) {
+    throw std::invalid_argument(std::string(what) + ": expected " + std::to_string(expected) +
+                                " values, got " + std::to_string(a.size()));
+  }
+  return std::vector<double>(a.data(), a.data() + a.size());
+}
+
+template <size_t N>
+std::array<double, N> to_array(const py::array_t<double, py::array::c_style | py::array::forcecast>& a,
+                               const char* what) {
+  if (static_cast<size_t>(a.size()) != N) {
+    throw std::invalid_argument(std::string(what) + ": expected " + std::to_string(N) + " values, got " +
+                                std::to_string(a.size()));
+  }
+  std::array<double, N> out{};
+  std::copy(a.data(), a.data() + N, out.begin());
+  return out;
+}
+
+py::array_t<double> as_numpy(const std::vector<double>& v) { return py::array_t<double>(v.size(), v.data()); }
+
+OperatorRequest parse_request(const std::string& text) {
+  OperatorRequest r;
+  if (!parse_operator_request(text, &r)) throw std::invalid_argument("unknown operator request '" + text + "'");
+  return r;
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_runtime, m) {
+  m.doc() = "handoff C++ runtime: robot config, policy contract, observation builder and controller";
+
+  py::register_exception<ContractError>(m, "ContractError");
+  // ContractError derives from ConfigError in C++; registration order keeps the most
+  // specific one matched first.
+  py::register_exception<ConfigError>(m, "ConfigError");
+
+  py::enum_<SafetyMode>(m, "SafetyMode")
+      .value("PASSIVE", SafetyMode::kPassive)
+      .value("STAND_UP", SafetyMode::kStandUp)
+      .value("POLICY", SafetyMode::kPolicy)
+      .value("DAMP", SafetyMode::kDamp);
+
+  py::enum_<CommandStatus>(m, "CommandStatus")
+      .value("ACCEPTED", CommandStatus::kAccepted)
+      .value("CLAMPED", CommandStatus::kClamped)
+      .value("REJECTED", CommandStatus::kRejected);
+
+  py::class_<RobotConfig>(m, "RobotConfig")
+      .def_static("load", &RobotConfig::load, py::arg("yaml_path"))
+      .def_readonly("name", &RobotConfig::name)
+      .def_readonly("default_root_height", &RobotConfig::default_root_height)
+      .def_property_readonly("num_joints", &RobotConfig::num_joints)
+      .def_property_readonly("joint_names", &RobotConfig::joint_names)
+      .def_property_readonly("default_pose", [](const RobotConfig& r) { return as_numpy(r.default_pose()); });
+
+  py::class_<PolicyContract>(m, "PolicyContract")
+      .def_static("load", &PolicyContract::load, py::arg("path"))
+      .def_readonly("name", &PolicyContract::name)
+      .def_readonly("robot", &PolicyContract::robot)
+      .def_readonly("onnx_path", &PolicyContract::onnx_path)
+      .def_readonly("input_name", &PolicyContract::input_name)
+      .def_readonly("output_name", &PolicyContract::output_name)
+      .def_readonly("control_period_s", &PolicyContract::control_period_s)
+      .def_readonly("joint_names", &PolicyContract::joint_names)
+      .def_property_readonly("num_actions", &PolicyContract::num_actions)
+      .def_property_readonly("observation_dim", [](const PolicyContract& c) { return c.observation.total_dim(); })
+      .def("validate_against", &PolicyContract::validate_against, py::arg("robot"));
+
+  py::class_<ControllerConfig>(m, "ControllerConfig")
+      .def(py::init<>())
+      .def_static("load", &ControllerConfig::load, py::arg("yaml_path"))
+      .def_readwrite("tracker_rate_hz", &ControllerConfig::tracker_rate_hz)
+      .def_readwrite("command_timeout_s", &ControllerConfig::command_timeout_s)
+      .def_readwrite("command_decay_s", &ControllerConfig::command_decay_s)
+      .def_readwrite("stand_up_duration_s", &ControllerConfig::stand_up_duration_s)
+      .def_readwrite("auto_policy_after_stand_up", &ControllerConfig::auto_policy_after_stand_up)
+      .def_readwrite("damping_kd_scale", &ControllerConfig::damping_kd_scale);
+
+  py::class_<RobotState>(m, "RobotState")
+      .def(py::init([](int num_joints) {
+             RobotState s;
+             s.resize(num_joints);
+             return s;
+           }),
+           py::arg("num_joints"))
+      .def_readwrite("time_ns", &RobotState::time_ns)
+      .def_readwrite("tick", &RobotState::tick)
+      .def_property(
+          "imu_quat_wxyz", [](const RobotState& s) { return s.imu.quat_wxyz; },
+          [](RobotState& s, py::array_t<double, py::array::c_style | py::array::forcecast> v) {
+            s.imu.quat_wxyz = to_array<4>(v, "imu_quat_wxyz");
+          })
+      .def_property(
+          "imu_gyro", [](const RobotState& s) { return s.imu.gyro; },
+          [](RobotState& s, py::array_t<double, py::array::c_style | py::array::forcecast> v) {
+            s.imu.gyro = to_array<3>(v, "imu_gyro");
+          })
+      .def_property(
+          "imu_accel", [](const RobotState& s) { return s.imu.accel; },
+          [](RobotState& s, py::array_t<double, py::array::c_style | py::array::forcecast> v) {
+            s.imu.accel = to_array<3>(v, "imu_accel");
+          })
+      .def_property(
+          "q", [](const RobotState& s) { return as_numpy(s.q); },
+          [](RobotState& s, py::array_t<double, py::array::c_style | py::array::forcecast> v) {
+            s.q = to_vector(v, s.q.size(), "q");
+          })
+      .def_property(
+          "dq", [](const RobotState& s) { return as_numpy(s.dq); },
+          [](RobotState& s, py::array_t<double, py::array::c_style | py::array::forcecast> v) {
+            s.dq = to_vector(v, s.dq.size(), "dq");
+          })
+      .def_property(
+          "tau", [](const RobotState& s) { return as_numpy(s.tau); },
+          [](RobotState& s, py::array_t<double, py::array::c_style | py::array::forcecast> v) {
+            s.tau = to_vector(v, s.tau.size(), "tau");
+          });
+
+  py::class_<JointCommand>(m, "JointCommand")
+      .def_readonly("time_ns", &JointCommand::time_ns)
+      .def_readonly("tick", &JointCommand::tick)
+      .def_property_readonly("q", [](const JointCommand& c) { return as_numpy(c.q); })
+      .def_property_readonly("dq", [](const JointCommand& c) { return as_numpy(c.dq); })
+      .def_property_readonly("kp", [](const JointCommand& c) { return as_numpy(c.kp); })
+      .def_property_readonly("kd", [](const JointCommand& c) { return as_numpy(c.kd); })
+      .def_property_readonly("tau_ff", [](const JointCommand& c) { return as_numpy(c.tau_ff); });
+
+  py::class_<SafetyEvent>(m, "SafetyEvent")
+      .def_readonly("time_ns", &SafetyEvent::time_ns)
+      .def_readonly("tick", &SafetyEvent::tick)
+      .def_readonly("from_mode", &SafetyEvent::from)
+      .def_readonly("to_mode", &SafetyEvent::to)
+      .def_readonly("reason", &SafetyEvent::reason);
+
+  py::class_<TickTelemetry>(m, "TickTelemetry")
+      .def_readonly("time_ns", &TickTelemetry::time_ns)
+      .def_readonly("tick", &TickTelemetry::tick)
+      .def_readonly("mode", &TickTelemetry::mode)
+      .def_readonly("policy_ran", &TickTelemetry::policy_ran)
+      .def_readonly("command", &TickTelemetry::command)
+      .def_property_readonly("action", [](const TickTelemetry& t) { return as_numpy(t.action); })
+      .def_property_readonly("joint_target", [](const TickTelemetry& t) { return as_numpy(t.joint_target); })
+      .def_property_readonly("observation",
+                             [](const TickTelemetry& t) {
+                               return py::array_t<float>(t.observation.size(), t.observation.data());
+                             })
+      .def_readonly("obs_us", &TickTelemetry::obs_us)
+      .def_readonly("policy_us", &TickTelemetry::policy_us)
+      .def_readonly("tick_us", &TickTelemetry::tick_us)
+      .def_readonly("overruns", &TickTelemetry::overruns);
+
+  py::class_<CommandStats>(m, "CommandStats")
+      .def_readonly("accepted", &CommandStats::accepted)
+      .def_readonly("rejected", &CommandStats::rejected)
+      .def_readonly("clamped", &CommandStats::clamped);
+
+  py::class_<Controller>(m, "Controller")
+      .def(py::init<>())
+      .def("configure", &Controller::configure, py::arg("robot"), py::arg("contract"), py::arg("config"))
+      .def("activate", &Controller::activate, py::arg("time_ns"))
+      .def("deactivate", &Controller::deactivate)
+      .def("update", &Controller::update, py::arg("time_ns"), py::arg("period_ns"), py::arg("state"),
+           py::return_value_policy::reference_internal)
+      .def(
+          "set_command",
+          [](Controller& c, py::array_t<double, py::array::c_style | py::array::forcecast> command,
+             int64_t time_ns) { return c.set_command(to_array<kCommandDim>(command, "command"), time_ns); },
+          py::arg("command"), py::arg("time_ns"))
+      .def(
+          "request",
+          [](Controller& c, const std::string& request, int64_t time_ns, const std::string& reason) {
+            c.request(parse_request(request), time_ns, reason);
+          },
+          py::arg("request"), py::arg("time_ns"), py::arg("reason") = "operator")
+      .def_property_readonly("mode", &Controller::mode)
+      .def_property_readonly("telemetry", &Controller::telemetry, py::return_value_policy::reference_internal)
+      .def_property_readonly("command_stats", &Controller::command_stats,
+                             py::return_value_policy::reference_internal)
+      .def("pop_events", [](Controller& c) {
+        std::vector<SafetyEvent> events;
+        SafetyEvent e;
+        while (c.pop_event(&e)) events.push_back(e);
+        return events;
+      });
+
+  py::class_<ObservationBuilder>(m, "ObservationBuilder")
+      .def(py::init<>())
+      .def("configure", &ObservationBuilder::configure, py::arg("robot"), py::arg("contract"))
+      .def("reset", &ObservationBuilder::reset)
+      .def_property_readonly("frame_dim", &ObservationBuilder::frame_dim)
+      .def_property_readonly("total_dim", &ObservationBuilder::total_dim)
+      .def(
+          "build",
+          [](ObservationBuilder& b, const RobotState& state,
+             py::array_t<double, py::array::c_style | py::array::forcecast> command,
+             py::array_t<double, py::array::c_style | py::array::forcecast> last_action) {
+            const auto cmd = to_array<kCommandDim>(command, "command");
+            const auto& obs = b.build(state, cmd, last_action.data());
+            return py::array_t<float>(obs.size(), obs.data());
+          },
+          py::arg("state"), py::arg("command"), py::arg("last_action"));
+}

@@ -1,0 +1,174 @@
+"""The `handoff` command line.
+
+  handoff policy inspect FILE_OR_NAME      show a policy contract and check it against the robot
+  handoff sim --policy NAME --duration S --command VX,VY,WZ ...   sim-in-the-loop run
+  handoff demo                             the `make demo` run (out/demo/)
+  handoff log report FILE.lcmlog [--out report.json]   recompute a run report from a log
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from handoff_tools import REPO_ROOT
+
+DEFAULT_ROBOT = REPO_ROOT / "config" / "robots" / "g1_29dof.yaml"
+
+
+def _fmt_list(values, digits: int = 4) -> str:
+    return "[" + ", ".join(f"{v:.{digits}g}" for v in values) + "]"
+
+
+def format_contract(contract, robot) -> str:
+    """The contract as a person reads it."""
+    lines = [
+        f"policy      {contract.name}  (contract v{contract.contract_version})",
+        f"source      {contract.source_path}",
+        f"robot       {contract.robot}",
+        f"onnx        {contract.onnx_path or '(not set)'}",
+        f"  input     {contract.input_name} {list(contract.input_shape)}",
+        f"  output    {contract.output_name} {list(contract.output_shape)}",
+        f"control     {contract.control_period_s * 1e3:.1f} ms ({1.0 / contract.control_period_s:.0f} Hz)",
+        f"action      target = offset + scale * clip(action, +-{contract.action_clip:g})"
+        if contract.action_clip > 0 else "action      target = offset + scale * action (no clip)",
+        "",
+        f"joints ({contract.num_actions}, policy order)",
+        f"  {'#':>2}  {'name':<28} {'motor':>5} {'default':>8} {'kp':>9} {'kd':>8} {'scale':>8} {'offset':>8}",
+    ]
+    for i, name in enumerate(contract.joint_names):
+        motor = robot.joint_index(name) if robot is not None else -1
+        lines.append(f"  {i:>2}  {name:<28} {motor:>5} {contract.default_joint_pos[i]:>8.3f} {contract.kp[i]:>9.3f} "
+                     f"{contract.kd[i]:>8.3f} {contract.action_scale[i]:>8.4f} {contract.action_offset[i]:>8.3f}")
+    obs = contract.observation
+    lines += ["", f"observation  {obs.frame_dim} per frame x history {obs.history_length} ({obs.history_layout}, "
+                  f"oldest first) = {obs.total_dim}",
+              f"  {'offset':>6}  {'term':<20} {'dim':>4}  {'scale':<24} {'clip':>6}"]
+    for offset, term in zip(obs.term_offsets(), obs.terms):
+        scale = f"{term.scale[0]:g}" if len(term.scale) == 1 else _fmt_list(term.scale, 3)
+        clip = f"{term.clip:g}" if term.clip > 0 else "-"
+        lines.append(f"  {offset:>6}  {term.name:<20} {term.dim:>4}  {scale:<24} {clip:>6}")
+    gait = contract.gait
+    lines += ["", f"gait         period {gait.period_s:g} s, offsets {_fmt_list(gait.offsets)}, stand still below "
+                  f"|v| {gait.stand_still_lin:g} m/s and |wz| {gait.stand_still_ang:g} rad/s",
+              "command      c = [vx, vy, wz, z, pL(3), pR(3)]"]
+    names = ["vx", "vy", "wz", "z", "pLx", "pLy", "pLz", "pRx", "pRy", "pRz"]
+    for name, (lo, hi), hold in zip(names, contract.command.ranges, contract.command.hold):
+        lines.append(f"  {name:<4} [{lo:+.3f}, {hi:+.3f}]  hold {hold:+.3f}")
+    return "\n".join(lines)
+
+
+def cmd_policy_inspect(args: argparse.Namespace) -> int:
+    from handoff_tools.policy.contract import ContractError, load_contract
+    from handoff_tools.policy.registry import resolve_policy
+    from handoff_tools.robot.config import ConfigError, load_robot
+
+    try:
+        robot = load_robot(args.robot)
+        contract = load_contract(resolve_policy(args.policy))
+    except (ConfigError, ContractError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(format_contract(contract, robot))
+    print()
+    try:
+        contract.validate_against(robot)
+        if contract.onnx_path:
+            contract.validate_onnx_graph()
+    except ContractError as exc:
+        print(f"INVALID: {exc}", file=sys.stderr)
+        return 1
+    onnx_note = "and its ONNX graph" if contract.onnx_path else "(no ONNX file set)"
+    print(f"OK: contract matches robot '{robot.name}' {onnx_note}")
+    return 0
+
+
+def cmd_sim(args: argparse.Namespace, argv: list[str]) -> int:
+    from handoff_tools.sim.run import SimError, options_from_args, run_sim
+
+    try:
+        return run_sim(options_from_args(args), argv)
+    except SimError as exc:
+        print(f"[sim] error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("[sim] interrupted", file=sys.stderr)
+        return 130
+
+
+def cmd_demo(args: argparse.Namespace, argv: list[str]) -> int:
+    from handoff_tools.sim.demo import run_demo
+    from handoff_tools.sim.run import SimError
+
+    try:
+        return run_demo(args, argv)
+    except SimError as exc:
+        print(f"[demo] error: {exc}", file=sys.stderr)
+        return 2
+
+
+def cmd_log_report(args: argparse.Namespace) -> int:
+    from handoff_tools.sim.report import Topics, plot_velocity, report_from_log, write_report
+
+    if not Path(args.log).is_file():
+        print(f"error: log not found: {args.log}", file=sys.stderr)
+        return 2
+    try:
+        report = report_from_log(args.log, Topics.from_runtime_config(args.runtime_config))
+    except (ValueError, OSError) as exc:
+        print(f"error: {args.log}: {exc}", file=sys.stderr)
+        return 2
+    if args.out:
+        write_report(report, args.out)
+        plot_velocity(report, Path(args.out).with_suffix(".png"))
+        print(f"wrote {args.out}")
+    else:
+        summary = {k: v for k, v in report.items() if k != "series"}
+        print(json.dumps(summary, indent=1))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from handoff_tools.sim.demo import add_demo_arguments
+    from handoff_tools.sim.run import DEFAULT_RUNTIME_CONFIG, add_sim_arguments
+
+    parser = argparse.ArgumentParser(prog="handoff", description="HANDOFF whole-body control tools")
+    sub = parser.add_subparsers(dest="subcommand", required=True)
+
+    policy = sub.add_parser("policy", help="policy contracts").add_subparsers(dest="policy_command", required=True)
+    inspect = policy.add_parser("inspect", help="print a policy contract and validate it against the robot")
+    inspect.add_argument("policy", metavar="FILE_OR_NAME", help="registered name, contract YAML or ONNX")
+    inspect.add_argument("--robot", default=str(DEFAULT_ROBOT), help="robot config YAML")
+
+    sim = sub.add_parser("sim", help="run a policy in the MuJoCo sim loop")
+    add_sim_arguments(sim)
+
+    demo = sub.add_parser("demo", help="the make-demo run: walk, turn, stop; writes out/demo/")
+    add_demo_arguments(demo)
+
+    log = sub.add_parser("log", help="LCM logs").add_subparsers(dest="log_command", required=True)
+    report = log.add_parser("report", help="compute the run report from a log")
+    report.add_argument("log", metavar="FILE.lcmlog")
+    report.add_argument("--out", default=None, help="write the JSON (and a .png plot) here instead of printing")
+    report.add_argument("--runtime-config", default=str(DEFAULT_RUNTIME_CONFIG), help="for the topic names")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(argv)
+    if args.subcommand == "policy":
+        return cmd_policy_inspect(args)
+    if args.subcommand == "sim":
+        return cmd_sim(args, argv)
+    if args.subcommand == "demo":
+        return cmd_demo(args, argv)
+    if args.subcommand == "log":
+        return cmd_log_report(args)
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""The paper's evaluation protocol: velocity tracking and the robust bilateral workspace."""

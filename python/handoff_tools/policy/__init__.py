@@ -1,0 +1,1 @@
+"""Policy contracts, the policy registry and the reference observation pipeline."""

@@ -1,0 +1,36 @@
+"""Named policies: short names for the contract files shipped in config/policies/.
+
+`resolve_policy` accepts a registered name or a path (.yaml contract or .onnx), so
+every CLI flag that takes a policy takes either.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from handoff_tools import CONFIG_DIR
+from handoff_tools.policy.contract import ContractError
+
+POLICY_DIR = CONFIG_DIR / "policies"
+
+# name -> contract file (relative to config/policies/)
+REGISTRY: dict[str, str] = {
+    "holosoma-g1-walk": "holosoma_g1_walk.yaml",
+    "handoff-student-template": "handoff_student.template.yaml",
+}
+
+
+def registered_names() -> list[str]:
+    return sorted(REGISTRY)
+
+
+def resolve_policy(name_or_path: str | Path) -> Path:
+    """A registered policy name or an existing file -> the file to load the contract from."""
+    text = str(name_or_path)
+    if text in REGISTRY:
+        return POLICY_DIR / REGISTRY[text]
+    path = Path(text)
+    if path.is_file():
+        return path
+    raise ContractError(
+        f"policy '{text}': not a registered name ({', '.join(registered_names())}) and no such file")

@@ -1,0 +1,207 @@
+"""The run report, computed from an LCM log only, so any log replays into the same report.
+
+Time base: the sim time of the latest robot_state_t seen in the log (the bridge's
+clock), so lockstep and free-running runs read the same way. "After stand-up" means
+from the first tick the runtime reports POLICY mode (tick_telemetry_t.mode == 2).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from handoff_tools.lcm_types import handoff_lcm
+
+FALL_HEIGHT_M = 0.4
+FALL_TILT_RAD = 1.0
+POLICY_MODE = 2          # SafetyMode::kPolicy (values are stable: they go into logs)
+SERIES_PERIOD_S = 0.02   # the report's time series are sampled at the policy rate
+
+
+@dataclass(frozen=True)
+class Topics:
+    command: str = "HANDOFF_COMMAND"
+    robot_state: str = "HANDOFF_ROBOT_STATE"
+    joint_command: str = "HANDOFF_JOINT_COMMAND"
+    telemetry: str = "HANDOFF_TELEMETRY"
+    operator: str = "HANDOFF_OPERATOR"
+    safety_event: str = "HANDOFF_SAFETY_EVENT"
+
+    @classmethod
+    def from_runtime_config(cls, path: str | Path) -> "Topics":
+        import yaml
+
+        topics = (yaml.safe_load(Path(path).read_text()) or {}).get("topics") or {}
+        return cls(**{k: str(v) for k, v in topics.items() if k in cls.__dataclass_fields__})
+
+
+def quat_wxyz_to_matrix(q) -> np.ndarray:
+    w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def tilt_and_yaw(quat_wxyz) -> tuple[float, float]:
+    """Angle between the IMU z axis and world up, and the heading (yaw) of its x axis."""
+    r = quat_wxyz_to_matrix(quat_wxyz)
+    tilt = math.acos(max(-1.0, min(1.0, r[2, 2])))
+    yaw = math.atan2(r[1, 0], r[0, 0])
+    return tilt, yaw
+
+
+@dataclass
+class _State:
+    t: float
+    base_pos: np.ndarray
+    vel_body: np.ndarray     # [vx, vy] in the yaw frame, wz from the IMU gyro
+    tilt: float
+
+
+@dataclass
+class LogSummary:
+    states: list[_State] = field(default_factory=list)
+    commands: list[tuple[float, tuple[float, ...]]] = field(default_factory=list)  # (t, c)
+    tick_us: list[float] = field(default_factory=list)
+    overruns: int = 0
+    policy_start_t: float | None = None
+    safety_events: list[dict] = field(default_factory=list)
+
+
+def read_log(path: str | Path, topics: Topics = Topics()) -> LogSummary:
+    import lcm
+
+    types = handoff_lcm()
+    summary = LogSummary()
+    tick_to_time: dict[int, float] = {}
+    now = 0.0
+    log = lcm.EventLog(str(path), "r")
+    try:
+        for event in log:
+            if event.channel == topics.robot_state:
+                msg = types.robot_state_t.decode(event.data)
+                now = float(msg.sim_time)
+                tick_to_time[int(msg.tick)] = now
+                tilt, yaw = tilt_and_yaw(msg.imu_quat)
+                c, s = math.cos(yaw), math.sin(yaw)
+                vx_w, vy_w = msg.base_lin_vel[0], msg.base_lin_vel[1]
+                # World velocity rotated into the heading (yaw) frame: forward / left / yaw rate.
+                vel = np.array([c * vx_w + s * vy_w, -s * vx_w + c * vy_w, msg.imu_gyro[2]])
+                summary.states.append(_State(now, np.array(msg.base_pos, float), vel, tilt))
+            elif event.channel == topics.command:
+                msg = types.command_t.decode(event.data)
+                summary.commands.append((now, tuple(msg.values)))
+            elif event.channel == topics.telemetry:
+                msg = types.tick_telemetry_t.decode(event.data)
+                summary.tick_us.append(float(msg.tick_us))
+                summary.overruns = max(summary.overruns, int(msg.overruns))
+                if summary.policy_start_t is None and msg.mode == POLICY_MODE:
+                    summary.policy_start_t = tick_to_time.get(int(msg.tick), now)
+            elif event.channel == topics.safety_event:
+                msg = types.safety_event_t.decode(event.data)
+                summary.safety_events.append({
+                    "t": round(tick_to_time.get(int(msg.tick), now), 6),
+                    "from": msg.from_mode, "to": msg.to_mode, "reason": msg.reason})
+    finally:
+        log.close()
+    return summary
+
+
+def _percentile(values: list[float], q: float) -> float | None:
+    return float(np.percentile(values, q)) if values else None
+
+
+def build_report(summary: LogSummary) -> dict:
+    if not summary.states:
+        raise ValueError("the log holds no robot_state_t messages")
+    start = summary.policy_start_t
+    active = [s for s in summary.states if start is not None and s.t >= start]
+    end_t = summary.states[-1].t
+    fell = any(s.base_pos[2] < FALL_HEIGHT_M or s.tilt > FALL_TILT_RAD for s in active)
+    duration = (end_t - start) if start is not None else 0.0
+    if active:
+        half = [s for s in active if s.t >= start + 0.5 * duration]
+        mean_vel = np.mean([s.vel_body for s in half], axis=0).tolist()
+        distance = float(np.linalg.norm(active[-1].base_pos[:2] - active[0].base_pos[:2]))
+    else:
+        mean_vel, distance = [0.0, 0.0, 0.0], 0.0
+
+    # Time series at the policy rate: commanded (planner's command_t) vs realized.
+    series = {"t": [], "commanded": [], "realized": [], "pelvis_z": []}
+    commands = summary.commands
+    ci, current_cmd = 0, (0.0, 0.0, 0.0)
+    next_sample = summary.states[0].t
+    for s in summary.states:
+        while ci < len(commands) and commands[ci][0] <= s.t:
+            current_cmd = tuple(commands[ci][1][:3])
+            ci += 1
+        if s.t + 1e-9 >= next_sample:
+            series["t"].append(round(s.t, 4))
+            series["commanded"].append([round(v, 5) for v in current_cmd])
+            series["realized"].append([round(float(v), 5) for v in s.vel_body])
+            series["pelvis_z"].append(round(float(s.base_pos[2]), 5))
+            next_sample = s.t + SERIES_PERIOD_S
+
+    return {
+        "fell": bool(fell),
+        "policy_started": start is not None,
+        "policy_start_t": None if start is None else round(start, 6),
+        "duration_s": round(duration, 6),
+        "mean_velocity_body": [round(float(v), 6) for v in mean_vel],
+        "distance_xy": round(distance, 6),
+        "tick_latency_us": {"p50": _percentile(summary.tick_us, 50), "p99": _percentile(summary.tick_us, 99),
+                            "p999": _percentile(summary.tick_us, 99.9)},
+        "overruns": summary.overruns,
+        "safety_events": summary.safety_events,
+        "series": series,
+    }
+
+
+def report_from_log(path: str | Path, topics: Topics = Topics()) -> dict:
+    return build_report(read_log(path, topics))
+
+
+def mean_realized_between(report: dict, t0: float, t1: float) -> list[float]:
+    """Mean realized [vx, vy, wz] over t0 <= t < t1 (sim time) from the report's series."""
+    series = report["series"]
+    rows = [v for t, v in zip(series["t"], series["realized"]) if t0 <= t < t1]
+    return np.mean(rows, axis=0).tolist() if rows else [0.0, 0.0, 0.0]
+
+
+def write_report(report: dict, path: str | Path) -> None:
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_text(json.dumps(report, indent=1))
+
+
+def plot_velocity(report: dict, path: str | Path) -> None:
+    """Commanded vs realized vx, vy, wz over time."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    series = report["series"]
+    t = np.array(series["t"])
+    commanded = np.array(series["commanded"]).reshape(-1, 3)
+    realized = np.array(series["realized"]).reshape(-1, 3)
+    fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
+    for i, (ax, label) in enumerate(zip(axes, ("vx [m/s]", "vy [m/s]", "wz [rad/s]"))):
+        ax.plot(t, commanded[:, i], label="commanded", color="tab:blue", drawstyle="steps-post")
+        ax.plot(t, realized[:, i], label="realized", color="tab:orange", linewidth=0.8)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    if report.get("policy_start_t") is not None:
+        for ax in axes:
+            ax.axvline(report["policy_start_t"], color="gray", linestyle="--", linewidth=0.8)
+    axes[0].legend(loc="upper right")
+    axes[-1].set_xlabel("sim time [s]")
+    fig.suptitle("commanded vs realized velocity (yaw frame)")
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

@@ -1,0 +1,520 @@
+"""`handoff sim`: the MuJoCo sim bridge, the C++ runtime and a command source, over LCM.
+
+Processes (all children of this one, stopped with SIGTERM at the end):
+  lcm-logger          records every LCM message to the log (the report is computed from it)
+  handoff-sim-bridge  MuJoCo physics speaking the robot's side of the link
+  handoff-runtime     the controller (stand up -> policy)
+This process publishes the operator `start` and the planner command (50 Hz of sim
+time) and prints progress.
+
+Network rule: LCM udpm must not reach the host network. `--netns private` (default)
+re-executes the session inside a private user+network namespace where only `lo`
+exists, with a multicast route on it; `--netns host` skips that, for connecting a
+real planner on a trusted network.
+
+Child command lines:
+  handoff-sim-bridge --config RUNTIME_YAML --scene SCENE_XML --robot ROBOT_YAML --physics-hz HZ --band [--lockstep]
+  handoff-runtime    --config RUNTIME_YAML --policy CONTRACT_OR_ONNX [--lockstep --lockstep-command]
+Both read the LCM URL and topics from RUNTIME_YAML; LCM_DEFAULT_URL is set as well.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import math
+import os
+import shlex
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from handoff_tools import CONFIG_DIR, REPO_ROOT
+from handoff_tools.policy.contract import ContractError, PolicyContract, load_contract
+from handoff_tools.policy.registry import resolve_policy
+from handoff_tools.robot.config import ConfigError, RobotConfig, load_robot
+from handoff_tools.sim.commands import (CommandError, CommandSource, FixedCommand, KeyboardCommand, Schedule,
+                                        load_schedule, parse_command_text)
+from handoff_tools.sim.report import POLICY_MODE, Topics
+
+BUILD_DIR = REPO_ROOT / "build" / "release" / "runtime"
+RUNTIME_BINARY = BUILD_DIR / "handoff-runtime"
+BRIDGE_BINARY = BUILD_DIR / "handoff-sim-bridge"
+SCENE_XML = REPO_ROOT / "build" / "scene" / "g1_scene.xml"
+DEFAULT_RUNTIME_CONFIG = CONFIG_DIR / "runtime" / "sim.yaml"
+DEFAULT_LOG = REPO_ROOT / "build" / "sim" / "last_run.lcmlog"
+COMMAND_PERIOD_S = 0.02          # planner command rate: 50 Hz of sim time
+PROGRESS_PERIOD_S = 1.0          # one progress line per sim second
+FIRST_STATE_TIMEOUT_S = 20.0     # wall time to wait for the bridge's first state
+STALL_TIMEOUT_S = 5.0            # wall time without a new state -> error
+POLICY_START_MARGIN_S = 10.0     # sim time beyond the stand-up duration to reach POLICY
+STOP_TIMEOUT_S = 5.0
+NETNS_CHOICES = ("private", "host", "inside")
+
+
+class SimError(RuntimeError):
+    """A sim session that could not start or ended badly; the message says why."""
+
+
+@dataclass
+class SimOptions:
+    policy: str
+    duration_s: float
+    command_text: str | None = "0,0,0"
+    schedule_path: str | None = None
+    keyboard: bool = False
+    lockstep: bool = False
+    report_path: str | None = None
+    log_path: str | None = None
+    render_dir: str | None = None
+    physics_hz: int = 500
+    netns: str = "private"
+    runtime_config: str = str(DEFAULT_RUNTIME_CONFIG)
+
+
+@dataclass
+class PreparedSim:
+    """Everything checked before any process starts."""
+    options: SimOptions
+    robot: RobotConfig
+    robot_path: Path
+    contract: PolicyContract
+    contract_path: Path
+    runtime_config: dict
+    topics: Topics
+    url: str
+    source: CommandSource | None          # None for the keyboard (needs the terminal, made late)
+    first_command: tuple[float, ...] = field(default=())
+
+
+def add_sim_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--policy", default="holosoma-g1-walk", help="registered policy name or contract/ONNX path")
+    parser.add_argument("--duration", type=float, default=10.0, help="seconds to run after the policy takes over")
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--command", default=None,
+                        help="VX,VY,WZ[,Z,PLX,PLY,PLZ,PRX,PRY,PRZ] held after stand-up (default 0,0,0)")
+    source.add_argument("--schedule", default=None, help="YAML list of {t: s, command: [...]}, t after stand-up")
+    source.add_argument("--keyboard", action="store_true", help="arrows/WASD drive vx/wz, space stops, q quits")
+    parser.add_argument("--lockstep", action="store_true", help="bridge waits for each joint command (deterministic)")
+    parser.add_argument("--report", default=None, help="write the run report JSON here")
+    parser.add_argument("--log", default=None, help=f"LCM log path (default {DEFAULT_LOG.relative_to(REPO_ROOT)})")
+    parser.add_argument("--render", default=None, metavar="DIR", help="render PNG frames of the run into DIR")
+    parser.add_argument("--physics-hz", type=int, default=500, help="MuJoCo physics rate")
+    add_netns_argument(parser)
+    parser.add_argument("--runtime-config", default=str(DEFAULT_RUNTIME_CONFIG), help=argparse.SUPPRESS)
+
+
+def add_netns_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--netns", choices=NETNS_CHOICES, default="private",
+                        help="private (default): run inside a private network namespace so LCM multicast stays "
+                             "off the host network; host: use the host network (a real planner)")
+
+
+def options_from_args(args: argparse.Namespace) -> SimOptions:
+    return SimOptions(policy=args.policy, duration_s=args.duration, command_text=args.command,
+                      schedule_path=args.schedule, keyboard=args.keyboard, lockstep=args.lockstep,
+                      report_path=args.report, log_path=args.log, render_dir=args.render,
+                      physics_hz=args.physics_hz, netns=args.netns, runtime_config=args.runtime_config)
+
+
+def prepare(options: SimOptions) -> PreparedSim:
+    """Validate every input (raises SimError naming the flag) before anything is launched."""
+    if not math.isfinite(options.duration_s) or options.duration_s <= 0:
+        raise SimError(f"--duration: expected a positive number of seconds, got {options.duration_s}")
+    if options.physics_hz <= 0:
+        raise SimError(f"--physics-hz: expected a positive rate, got {options.physics_hz}")
+    runtime_config_path = Path(options.runtime_config)
+    if not runtime_config_path.is_file():
+        raise SimError(f"runtime config not found: {runtime_config_path}")
+    runtime_config = yaml.safe_load(runtime_config_path.read_text()) or {}
+    try:
+        robot_path = REPO_ROOT / runtime_config.get("robot", "config/robots/g1_29dof.yaml")
+        robot = load_robot(robot_path)
+        contract_path = resolve_policy(options.policy)
+        contract = load_contract(contract_path)
+        contract.validate_against(robot)
+        contract.validate_onnx_graph()
+    except (ConfigError, ContractError) as exc:
+        raise SimError(f"--policy {options.policy}: {exc}") from exc
+    hold = contract.command.hold
+    try:
+        if options.schedule_path:
+            source: CommandSource | None = load_schedule(options.schedule_path, hold)
+        elif options.keyboard:
+            source = None
+        else:
+            source = FixedCommand(parse_command_text(options.command_text or "0,0,0", hold))
+    except CommandError as exc:
+        raise SimError(str(exc)) from exc
+    url = str((runtime_config.get("transport") or {}).get("url", "udpm://239.255.76.67:7667?ttl=0"))
+    first = source.command_at(0.0) if source is not None else tuple(hold)
+    return PreparedSim(options, robot, Path(robot_path), contract, Path(contract_path), runtime_config,
+                       Topics.from_runtime_config(runtime_config_path), url, source, first)
+
+
+def check_binaries() -> None:
+    missing = [str(p.relative_to(REPO_ROOT)) for p in (RUNTIME_BINARY, BRIDGE_BINARY) if not os.access(p, os.X_OK)]
+    if missing:
+        raise SimError(f"missing binaries {missing}: build the C++ runtime first (make build)")
+
+
+# ----------------------------------------------------------------------------- network namespace
+
+def netns_reexec_command(argv: list[str]) -> list[str]:
+    """This same CLI call, with --netns inside, wrapped in a private user+net namespace."""
+    inner = [a for a in argv]
+    if "--netns" in inner:
+        i = inner.index("--netns")
+        del inner[i:i + 2]
+    inner = [a for a in inner if not a.startswith("--netns=")]
+    inner += ["--netns", "inside"]
+    python_cmd = shlex.join([sys.executable, "-m", "handoff_tools.cli", *inner])
+    setup = ("ip link set lo up && ip link set lo multicast on && ip route add 239.0.0.0/8 dev lo && "
+             f"exec {python_cmd}")
+    return ["unshare", "-rn", "sh", "-c", setup]
+
+
+def assert_private_network() -> None:
+    """Refuse `--netns inside` when other interfaces are visible: multicast could leave the host."""
+    import socket
+
+    # if_nameindex asks the kernel about *this* network namespace (/sys/class/net would
+    # show the namespace sysfs was mounted in, i.e. the host's).
+    others = sorted(name for _, name in socket.if_nameindex() if name != "lo")
+    if others:
+        raise SimError(f"--netns inside: network interfaces {others} are visible, so this is not a private "
+                       "namespace; use --netns private (default) or --netns host deliberately")
+
+
+def _env_with_package_path() -> dict[str, str]:
+    """This environment with python/ on PYTHONPATH, so `-m handoff_tools...` children import."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO_ROOT / "python"), env.get("PYTHONPATH")]))
+    return env
+
+
+def run_in_private_netns(argv: list[str]) -> int:
+    if shutil.which("unshare") is None:
+        raise SimError("`unshare` is not available; install util-linux or run with --netns host")
+    try:
+        return subprocess.call(netns_reexec_command(argv), env=_env_with_package_path())
+    except KeyboardInterrupt:
+        return 130
+
+
+# ----------------------------------------------------------------------------- the session
+
+@dataclass
+class Child:
+    name: str
+    process: subprocess.Popen
+    stderr_path: Path
+
+    def stderr_tail(self, lines: int = 20) -> str:
+        try:
+            text = self.stderr_path.read_text(errors="replace").splitlines()
+        except OSError:
+            return "(no stderr captured)"
+        return "\n".join(text[-lines:]) or "(stderr empty)"
+
+
+@dataclass
+class _StepState:
+    first_state_t: float | None = None
+    start_sent_wall: float = -1.0
+    next_command_t: float = 0.0
+    next_progress_t: float = 0.0
+    announced_standing: bool = False
+
+
+class SimSession:
+    def __init__(self, prepared: PreparedSim) -> None:
+        self.p = prepared
+        self.opts = prepared.options
+        self.children: list[Child] = []
+        self.log_path = Path(self.opts.log_path) if self.opts.log_path else DEFAULT_LOG
+        self.run_dir = REPO_ROOT / "build" / "sim"
+        # What the in-process subscriber has seen.
+        self.sim_time: float | None = None
+        self.last_state = None
+        self.last_state_wall = 0.0
+        self.mode: int | None = None
+        self.policy_start_t: float | None = None
+        self.telemetry_tick = -1
+        self.pending_states: collections.deque = collections.deque()
+        self.seq = 0
+        self.stand_up_s = float((self.p.runtime_config.get("controller") or {}).get("stand_up_duration_s", 2.0))
+
+    # -- processes
+    def _spawn(self, name: str, argv: list[str]) -> Child:
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        stderr_path = self.run_dir / f"{name}.stderr"
+        env = dict(os.environ, LCM_DEFAULT_URL=self.p.url)
+        with open(stderr_path, "wb") as err, open(self.run_dir / f"{name}.stdout", "wb") as out:
+            process = subprocess.Popen(argv, stdout=out, stderr=err, stdin=subprocess.DEVNULL, env=env,
+                                       cwd=REPO_ROOT, start_new_session=True)  # Ctrl-C reaches only us
+        child = Child(name, process, stderr_path)
+        self.children.append(child)
+        return child
+
+    def _check_children(self) -> None:
+        for child in self.children:
+            rc = child.process.poll()
+            if rc is not None:
+                raise SimError(f"{child.name} exited early with status {rc}; its stderr ends with:\n"
+                               f"{child.stderr_tail()}")
+
+    def _stop_children(self) -> None:
+        # Runtime first (it leaves the robot damped), then the bridge, the logger last so it
+        # records everything up to the end; the logger flushes on SIGINT.
+        for child in reversed(self.children):
+            if child.process.poll() is None:
+                child.process.send_signal(signal.SIGINT if child.name == "lcm-logger" else signal.SIGTERM)
+                try:
+                    child.process.wait(timeout=STOP_TIMEOUT_S)
+                except subprocess.TimeoutExpired:
+                    print(f"[sim] {child.name} did not stop within {STOP_TIMEOUT_S:.0f} s; killing it", flush=True)
+                    child.process.kill()
+                    child.process.wait()
+
+    def build_scene(self) -> Path:
+        SCENE_XML.parent.mkdir(parents=True, exist_ok=True)
+        argv = [sys.executable, "-m", "handoff_tools.sim.scene", "--robot", str(self.p.robot_path),
+                "--out", str(SCENE_XML), "--timestep", repr(1.0 / self.opts.physics_hz)]
+        result = subprocess.run(argv, capture_output=True, text=True, cwd=REPO_ROOT, env=_env_with_package_path())
+        if result.returncode != 0:
+            tail = "\n".join((result.stderr or result.stdout).splitlines()[-20:])
+            raise SimError(f"building the scene failed ({shlex.join(argv)}):\n{tail}")
+        return SCENE_XML
+
+    def bridge_argv(self, scene: Path) -> list[str]:
+        # Stand-up hangs on the elastic band (the G1's PD gains alone cannot hold the
+        # default pose); it is released when the policy takes over.
+        argv = [str(BRIDGE_BINARY), "--config", self.opts.runtime_config, "--scene", str(scene),
+                "--robot", str(self.p.robot_path), "--physics-hz", str(self.opts.physics_hz), "--band"]
+        return argv + (["--lockstep"] if self.opts.lockstep else [])
+
+    def runtime_argv(self) -> list[str]:
+        argv = [str(RUNTIME_BINARY), "--config", self.opts.runtime_config, "--policy", str(self.p.contract_path)]
+        # In lockstep this process is a synchronous planner: every state waits for our
+        # command, so the whole session replays bit for bit.
+        return argv + (["--lockstep", "--lockstep-command"] if self.opts.lockstep else [])
+
+    def logger_argv(self) -> list[str]:
+        logger = Path(sys.executable).parent / "lcm-logger"
+        return [str(logger), "-q", "-f", "-l", self.p.url, str(self.log_path)]
+
+    # -- LCM
+    def _on_state(self, channel, data) -> None:
+        msg = self.types.robot_state_t.decode(data)
+        self.last_state_wall = time.monotonic()
+        if self.opts.lockstep:
+            self.pending_states.append(msg)
+        else:
+            self.sim_time = float(msg.sim_time)
+            self.last_state = msg
+
+    def _on_telemetry(self, channel, data) -> None:
+        msg = self.types.tick_telemetry_t.decode(data)
+        self.mode = int(msg.mode)
+        self.telemetry_tick = int(msg.tick)
+
+    def _on_safety(self, channel, data) -> None:
+        msg = self.types.safety_event_t.decode(data)
+        print(f"[sim] safety: {msg.from_mode} -> {msg.to_mode} ({msg.reason})", flush=True)
+
+    def _publish_command(self, values, utime: int) -> None:
+        msg = self.types.command_t()
+        msg.utime = utime   # the sim clock: same base as the log
+        msg.seq = self.seq
+        msg.values = [float(v) for v in values]
+        self.seq += 1
+        self.lc.publish(self.p.topics.command, msg.encode())
+
+    def _publish_operator(self, request: str, utime: int) -> None:
+        msg = self.types.operator_t()
+        msg.utime = utime
+        msg.seq = self.seq
+        msg.request = request
+        msg.args = [0.0] * 6
+        self.seq += 1
+        self.lc.publish(self.p.topics.operator, msg.encode())
+
+    def run(self) -> dict | None:
+        import lcm
+
+        from handoff_tools.lcm_types import handoff_lcm
+
+        self.types = handoff_lcm()
+        check_binaries()
+        scene = self.build_scene()
+        self.log_path.parent.mkdir(parents=True, exist_ok=True)
+        self.lc = lcm.LCM(self.p.url)
+        topics = self.p.topics
+        self.lc.subscribe(topics.robot_state, self._on_state)
+        self.lc.subscribe(topics.telemetry, self._on_telemetry)
+        self.lc.subscribe(topics.safety_event, self._on_safety)
+
+        keyboard = None
+        source = self.p.source
+        try:
+            if source is None:
+                c = self.p.contract.command.ranges
+                keyboard = KeyboardCommand(self.p.contract.command.hold, c[0], c[2])
+                source = keyboard
+            self._spawn("lcm-logger", self.logger_argv())
+            time.sleep(0.3)   # the logger must be subscribed before the first message
+            self._spawn("handoff-runtime", self.runtime_argv())
+            time.sleep(0.2)   # the runtime subscribes before the bridge's first state
+            self._spawn("handoff-sim-bridge", self.bridge_argv(scene))
+            self._loop(source)
+        finally:
+            if keyboard is not None:
+                keyboard.close()
+            self._stop_children()
+        return self._finish()
+
+    def _loop(self, source: CommandSource) -> None:
+        launch_wall = time.monotonic()
+        self.step_state = _StepState()
+        last_stepped_tick = -1
+        while True:
+            self.lc.handle_timeout(10)
+            self._check_children()
+            now_wall = time.monotonic()
+            if self.last_state_wall == 0.0:
+                if now_wall - launch_wall > FIRST_STATE_TIMEOUT_S:
+                    raise SimError(f"no robot state from handoff-sim-bridge within {FIRST_STATE_TIMEOUT_S:.0f} s "
+                                   f"on {topics_label(self.p)}")
+                continue
+            if now_wall - self.last_state_wall > STALL_TIMEOUT_S:
+                raise SimError(f"the sim stalled: no new robot state for {STALL_TIMEOUT_S:.0f} s "
+                               f"(last sim time {self.sim_time:.3f} s)")
+            if not self.opts.lockstep:
+                if self._step(self.last_state, source):
+                    return
+                continue
+            # Lockstep: decide at each state from what the runtime had done up to the
+            # previous tick (its telemetry of tick k-1 precedes state k causally), so
+            # every decision falls on the same tick in every run.
+            while self.pending_states:
+                msg = self.pending_states[0]
+                if msg.tick <= last_stepped_tick:        # the bridge re-sent a state
+                    self.pending_states.popleft()
+                    continue
+                if last_stepped_tick >= 0 and self.telemetry_tick < last_stepped_tick:
+                    break                                # wait for the runtime's telemetry
+                self.pending_states.popleft()
+                last_stepped_tick = int(msg.tick)
+                self.sim_time = float(msg.sim_time)
+                self.last_state = msg
+                if self._step(msg, source):
+                    return
+
+    def _step(self, msg, source: CommandSource) -> bool:
+        """Operator, command and progress decisions at one robot state; True when done."""
+        st = self.step_state
+        t = float(msg.sim_time)
+        utime = int(msg.utime)
+        now_wall = time.monotonic()
+        if st.first_state_t is None:
+            st.first_state_t = t
+        # Operator start at launch; in free-running repeated until the runtime leaves
+        # PASSIVE (a first message can be lost while the runtime is still subscribing).
+        if self.mode in (None, 0) and (st.start_sent_wall < 0 or
+                                       (not self.opts.lockstep and now_wall - st.start_sent_wall > 0.5)):
+            self._publish_operator("start", utime)
+            st.start_sent_wall = now_wall
+            if not st.announced_standing:
+                print("[sim] standing up on the support band...", flush=True)
+                st.announced_standing = True
+        if self.policy_start_t is None and self.mode == POLICY_MODE:
+            self.policy_start_t = t
+            self._publish_operator("band_off", utime)
+            c = source.command_at(0.0)
+            print(f"[sim] policy active, band released, commanding vx={c[0]:.2f} vy={c[1]:.2f} wz={c[2]:.2f}",
+                  flush=True)
+            st.next_progress_t = t + PROGRESS_PERIOD_S
+        command_due = self.opts.lockstep or t >= st.next_command_t
+        if self.policy_start_t is None:
+            if t - st.first_state_t > self.stand_up_s + POLICY_START_MARGIN_S:
+                raise SimError(f"the runtime did not enter POLICY mode within "
+                               f"{self.stand_up_s + POLICY_START_MARGIN_S:.0f} s of sim time (mode {self.mode})")
+            if command_due:
+                self._publish_command((0.0, 0.0, 0.0) + tuple(self.p.contract.command.hold[3:]), utime)
+                st.next_command_t = t + COMMAND_PERIOD_S
+            return False
+        t_policy = t - self.policy_start_t
+        command = source.command_at(t_policy)
+        if command_due:
+            self._publish_command(command, utime)
+            st.next_command_t = t + COMMAND_PERIOD_S
+        if t >= st.next_progress_t:
+            self._print_progress(t, command)
+            st.next_progress_t += PROGRESS_PERIOD_S
+        if t_policy >= self.opts.duration_s or source.quit_requested:
+            print("[sim] stopping", flush=True)
+            return True
+        return False
+
+    def _print_progress(self, t: float, command) -> None:
+        from handoff_tools.sim.report import tilt_and_yaw
+
+        msg = self.last_state
+        _, yaw = tilt_and_yaw(msg.imu_quat)
+        c, s = math.cos(yaw), math.sin(yaw)
+        vx = c * msg.base_lin_vel[0] + s * msg.base_lin_vel[1]
+        vy = -s * msg.base_lin_vel[0] + c * msg.base_lin_vel[1]
+        print(f"[sim] t={t:.1f} s  vx={vx:+.2f} m/s vy={vy:+.2f} m/s wz={msg.imu_gyro[2]:+.2f} rad/s  "
+              f"z={msg.base_pos[2]:.2f} m  (cmd {command[0]:+.2f}, {command[1]:+.2f}, {command[2]:+.2f})", flush=True)
+
+    def _finish(self) -> dict | None:
+        from handoff_tools.sim.report import plot_velocity, report_from_log, write_report
+
+        report = report_from_log(self.log_path, self.p.topics)
+        if self.opts.report_path:
+            write_report(report, self.opts.report_path)
+            plot_velocity(report, Path(self.opts.report_path).with_suffix(".png"))
+            print(f"[sim] report: {self.opts.report_path}", flush=True)
+        if self.opts.render_dir:
+            from handoff_tools.sim.render import render_log
+
+            frames = render_log(self.log_path, self.opts.render_dir, self.p.robot, SCENE_XML, topics=self.p.topics)
+            print(f"[sim] rendered {len(frames)} frames into {self.opts.render_dir}", flush=True)
+        print(f"[sim] log: {self.log_path}", flush=True)
+        return report
+
+
+def topics_label(p: PreparedSim) -> str:
+    return f"{p.topics.robot_state} at {p.url}"
+
+
+def print_report_summary(report: dict) -> None:
+    latency = report["tick_latency_us"]
+    p99 = f"{latency['p99']:.1f} us" if latency["p99"] is not None else "n/a"
+    v = report["mean_velocity_body"]
+    print(f"[sim] fell={report['fell']}  distance={report['distance_xy']:.2f} m  mean velocity (last half) "
+          f"vx={v[0]:+.2f} vy={v[1]:+.2f} wz={v[2]:+.2f}  tick p99={p99}  overruns={report['overruns']}  "
+          f"safety events={len(report['safety_events'])}", flush=True)
+
+
+def run_sim(options: SimOptions, argv: list[str]) -> int:
+    """Entry point of `handoff sim` (argv: the CLI arguments, for the netns re-exec)."""
+    prepared = prepare(options)       # every input checked before anything starts
+    check_binaries()
+    if options.netns == "private":
+        return run_in_private_netns(argv)
+    if options.netns == "inside":
+        assert_private_network()
+    else:
+        print(f"[sim] --netns host: LCM traffic uses the host network ({prepared.url})", flush=True)
+    report = SimSession(prepared).run()
+    if report is not None:
+        print_report_summary(report)
+    return 0

@@ -1,0 +1,452 @@
+// handoff-runtime: the deployed controller process. Reads robot states from the robot
+// link (the sim bridge or the robot adapter) over LCM, runs the Controller at the
+// tracker rate and publishes joint commands, telemetry and safety events.
+//
+//   handoff-runtime --config config/runtime/sim.yaml [--policy PATH] [--robot PATH]
+//                   [--lcm-url URL] [--lockstep] [--duration S] [--auto-start]
+//
+// Free-running: a 500 Hz RateLoop on absolute deadlines; each tick drains LCM, runs
+// one update with the latest state and publishes. Lockstep: no clock; every new
+// robot_state_t triggers exactly one update at the message's time and a
+// joint_command_t echoing its tick, so a run is deterministic.
+// Exit codes: 0 normal (incl. SIGINT/SIGTERM), 1 runtime/transport failure,
+// 2 bad arguments or configuration (nothing is published).
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "common/policy_contract.hpp"
+#include "common/robot_config.hpp"
+#include "common/yaml_fields.hpp"
+#include "controller/controller.hpp"
+#include "loop/rate_loop.hpp"
+#include "transport/lcm/lcm_link.hpp"
+
+namespace {
+
+using handoff::lcm_transport::LcmLink;
+using handoff::lcm_transport::LcmTopics;
+
+std::atomic<bool> g_stop_requested{false};
+std::atomic<int> g_stop_signal{0};
+
+void on_signal(int signal_number) {
+  g_stop_signal.store(signal_number);
+  g_stop_requested.store(true);
+}
+
+struct Options {
+  std::string config_path;
+  std::optional<std::string> policy_path, robot_path, lcm_url;
+  bool lockstep = false;
+  bool lockstep_flag = false;
+  // Lockstep with a synchronous planner: each state waits for the planner's command
+  // stamped with that state's time, so the whole session (planner included) replays
+  // bit for bit. Without it, lockstep is deterministic only for a constant command.
+  bool lockstep_command = false;
+  double duration_s = 0.0;  // 0 = until stopped
+  bool auto_start = false;
+};
+
+void print_usage(FILE* out) {
+  std::fprintf(out,
+               "usage: handoff-runtime --config RUNTIME_YAML [--policy PATH] [--robot PATH] [--lcm-url URL]\n"
+               "                       [--lockstep [--lockstep-command]] [--duration S] [--auto-start]\n"
+               "  Paths in the YAML are relative to the current directory (the repo root).\n");
+}
+
+bool parse_args(int argc, char** argv, Options* options) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    auto value = [&](const char* name) -> const char* {
+      if (i + 1 >= argc) {
+        std::fprintf(stderr, "[runtime] %s needs a value\n", name);
+        return nullptr;
+      }
+      return argv[++i];
+    };
+    if (arg == "--config") {
+      const char* v = value("--config");
+      if (!v) return false;
+      options->config_path = v;
+    } else if (arg == "--policy") {
+      const char* v = value("--policy");
+      if (!v) return false;
+      options->policy_path = v;
+    } else if (arg == "--robot") {
+      const char* v = value("--robot");
+      if (!v) return false;
+      options->robot_path = v;
+    } else if (arg == "--lcm-url") {
+      const char* v = value("--lcm-url");
+      if (!v) return false;
+      options->lcm_url = v;
+    } else if (arg == "--duration") {
+      const char* v = value("--duration");
+      if (!v) return false;
+      char* end = nullptr;
+      options->duration_s = std::strtod(v, &end);
+      if (end == v || *end != '\0' || !(options->duration_s >= 0.0)) {
+        std::fprintf(stderr, "[runtime] --duration needs a non-negative number of seconds, got '%s'\n", v);
+        return false;
+      }
+    } else if (arg == "--lockstep") {
+      options->lockstep = options->lockstep_flag = true;
+    } else if (arg == "--lockstep-command") {
+      options->lockstep_command = true;
+    } else if (arg == "--auto-start") {
+      options->auto_start = true;
+    } else if (arg == "--help" || arg == "-h") {
+      print_usage(stdout);
+      std::exit(0);
+    } else {
+      std::fprintf(stderr, "[runtime] unknown argument '%s'\n", arg.c_str());
+      return false;
+    }
+  }
+  if (options->config_path.empty()) {
+    std::fprintf(stderr, "[runtime] --config is required\n");
+    return false;
+  }
+  return true;
+}
+
+// The parts of the runtime YAML this process reads itself (the controller section is
+// ControllerConfig::load's, topics are LcmTopics::load's).
+struct RuntimeFile {
+  std::string robot_path, policy_path, lcm_url;
+  bool lockstep = false;
+  handoff::RealtimeOptions realtime;
+};
+
+RuntimeFile load_runtime_file(const std::string& path) {
+  namespace yf = handoff::yaml_fields;
+  const YAML::Node root = yf::load_file(path);
+  RuntimeFile file;
+  file.robot_path = yf::get_string(root, "robot", "", path);
+  file.policy_path = yf::get_string(root, "policy", "", path);
+  if (const YAML::Node transport = root["transport"]) {
+    if (transport["kind"] && yf::as_string(transport["kind"], "transport.kind", path) != "lcm") {
+      yf::fail(path, "transport.kind", "handoff-runtime speaks LCM only");
+    }
+    if (transport["url"]) file.lcm_url = yf::as_string(transport["url"], "transport.url", path);
+    if (transport["lockstep"]) file.lockstep = yf::as_bool(transport["lockstep"], "transport.lockstep", path);
+  }
+  if (file.lcm_url.empty()) file.lcm_url = "udpm://239.255.76.67:7667?ttl=0";
+  if (const YAML::Node loop = root["loop"]) {
+    if (loop["realtime_priority"]) {
+      file.realtime.priority = yf::as_int(loop["realtime_priority"], "loop.realtime_priority", path);
+    }
+    if (loop["cpu"]) file.realtime.cpu = yf::as_int(loop["cpu"], "loop.cpu", path);
+  }
+  return file;
+}
+
+// Everything one update needs, shared by the free-running loop and the lockstep handler.
+class Runtime {
+ public:
+  Runtime(handoff::Controller& controller, LcmLink& link) : controller_(controller), link_(link) {
+    latest_state_.resize(controller.robot().num_joints());
+    last_command_.resize(controller.robot().num_joints());
+  }
+
+  // Publishes the tick's joint command and telemetry, then any safety transitions.
+  void run_update(int64_t time_ns, int64_t period_ns, const handoff::RobotState& state) {
+    const handoff::JointCommand& command = controller_.update(time_ns, period_ns, state);
+    link_.publish_joint_command(command, state.tick);
+    last_command_ = command;  // same sizes every tick: no allocation
+    link_.publish_telemetry(controller_.telemetry(), controller_.command_stats());
+    publish_events();
+  }
+
+  void publish_events() {
+    handoff::SafetyEvent event;
+    while (controller_.pop_event(&event)) {
+      std::fprintf(stderr, "[runtime] %s -> %s (%s)\n", handoff::to_string(event.from), handoff::to_string(event.to),
+                   event.reason.c_str());
+      link_.publish_safety_event(event);
+    }
+  }
+
+  void on_operator(const handoff::lcm_transport::OperatorMessage& message, int64_t now_ns) {
+    handoff::OperatorRequest request;
+    if (handoff::parse_operator_request(message.request, &request)) {
+      controller_.request(request, now_ns, "operator " + message.request);
+      publish_events();
+    } else if (!is_sim_only(message.request)) {
+      std::fprintf(stderr, "[runtime] ignored unknown operator request '%s'\n", message.request.c_str());
+    }
+  }
+
+  void on_command(const handoff::CommandVector& command, int64_t now_ns) {
+    controller_.set_command(command, now_ns);
+  }
+
+  handoff::RobotState& latest_state() { return latest_state_; }
+  const handoff::JointCommand& last_command() const { return last_command_; }
+  bool have_state = false;
+
+ private:
+  static bool is_sim_only(const std::string& request) {
+    return request == "sim_reset" || request == "push" || request == "band_on" || request == "band_off";
+  }
+
+  handoff::Controller& controller_;
+  LcmLink& link_;
+  handoff::RobotState latest_state_;
+  handoff::JointCommand last_command_;
+};
+
+// Ticks of damping published on shutdown so the drivers hold a damped pose
+// instead of a stale PD target (the robot link's own timeout also damps).
+constexpr int kShutdownDampingTicks = 10;
+
+int run_free(handoff::Controller& controller, LcmLink& link, Runtime& runtime, const Options& options,
+             const RuntimeFile& file) {
+  const double rate_hz = controller.config().tracker_rate_hz;
+  handoff::apply_realtime(file.realtime, "[runtime]");
+  handoff::RateLoop loop(rate_hz);
+
+  // A real link's clock is not ours: states are restamped with the local receive
+  // time, so the controller's staleness check measures link latency + silence.
+  link.on_robot_state([&](const handoff::RobotState& state, const handoff_lcm::robot_state_t&) {
+    handoff::RobotState& latest = runtime.latest_state();
+    latest.tick = state.tick;
+    latest.imu = state.imu;
+    std::copy(state.q.begin(), state.q.end(), latest.q.begin());
+    std::copy(state.dq.begin(), state.dq.end(), latest.dq.begin());
+    std::copy(state.tau.begin(), state.tau.end(), latest.tau.begin());
+    latest.time_ns = handoff::monotonic_ns();
+    if (!runtime.have_state) {
+      std::fprintf(stderr, "[runtime] first robot state (tick %lld)\n", static_cast<long long>(state.tick));
+    }
+    runtime.have_state = true;
+  });
+  link.on_command([&](const handoff::CommandVector& command, int64_t, int64_t) {
+    runtime.on_command(command, handoff::monotonic_ns());
+  });
+  link.on_operator([&](const handoff::lcm_transport::OperatorMessage& message) {
+    runtime.on_operator(message, handoff::monotonic_ns());
+  });
+
+  const int64_t start_ns = handoff::monotonic_ns();
+  controller.activate(start_ns);
+  runtime.publish_events();
+  if (options.auto_start) {
+    controller.request(handoff::OperatorRequest::kStart, start_ns, "operator start");
+    runtime.publish_events();
+  }
+  std::fprintf(stderr, "[runtime] free-running at %.0f Hz on %s, waiting for %s\n", rate_hz,
+               options.lcm_url ? options.lcm_url->c_str() : file.lcm_url.c_str(), link.topics().robot_state.c_str());
+
+  const int64_t duration_ns = static_cast<int64_t>(options.duration_s * 1e9);
+  int64_t last_report_ns = start_ns;
+  loop.start();
+  while (!g_stop_requested.load()) {
+    const handoff::RateLoop::Tick tick = loop.wait();
+    for (int i = 0; i < tick.missed_deadlines; ++i) controller.add_overrun();
+    if (link.handle_pending() < 0 && !g_stop_requested.load()) {
+      std::fprintf(stderr, "[runtime] LCM receive failed; damping and exiting\n");
+      break;
+    }
+    // Until the link has spoken there is nothing to control or to answer.
+    if (runtime.have_state) runtime.run_update(tick.time_ns, tick.period_ns, runtime.latest_state());
+    if (duration_ns > 0 && tick.time_ns - start_ns >= duration_ns) break;
+    if (tick.time_ns - last_report_ns >= 10'000'000'000LL) {
+      std::fprintf(stderr, "[runtime] %s\n", loop.report().c_str());
+      last_report_ns = tick.time_ns;
+    }
+  }
+
+  const int64_t now_ns = handoff::monotonic_ns();
+  controller.request(handoff::OperatorRequest::kDamp, now_ns,
+                     g_stop_signal.load() ? "shutdown (signal)" : "shutdown");
+  runtime.publish_events();
+  if (runtime.have_state) {
+    for (int i = 0; i < kShutdownDampingTicks; ++i) {
+      const handoff::RateLoop::Tick tick = loop.wait();
+      link.handle_pending();
+      runtime.run_update(tick.time_ns, tick.period_ns, runtime.latest_state());
+    }
+  }
+  controller.deactivate();
+  runtime.publish_events();
+  std::fprintf(stderr, "[runtime] %s\n", loop.report().c_str());
+  const auto& stats = link.stats();
+  std::fprintf(stderr, "[runtime] stopped: %lld states, %lld commands, %lld operator requests, %lld dropped\n",
+               static_cast<long long>(stats.robot_states), static_cast<long long>(stats.commands),
+               static_cast<long long>(stats.operator_requests), static_cast<long long>(stats.dropped()));
+  return 0;
+}
+
+// How long a lockstep state waits for its planner command before going on without it
+// (the run is then no longer reproducible; the gap is reported).
+constexpr int64_t kLockstepCommandWaitNs = 2'000'000'000LL;
+
+int run_lockstep(handoff::Controller& controller, LcmLink& link, Runtime& runtime, const Options& options) {
+  const int64_t period_ns = std::llround(1e9 / controller.config().tracker_rate_hz);
+  int64_t last_tick = -1;
+  int64_t last_time_ns = 0, first_time_ns = -1;
+  bool stopping = false;        // duration reached or signal: answer with damping
+  int damping_replies_left = kShutdownDampingTicks;
+  const int64_t duration_ns = static_cast<int64_t>(options.duration_s * 1e9);
+  // The state waiting for its update (with --lockstep-command: for its command too).
+  handoff::RobotState pending_state;
+  pending_state.resize(controller.robot().num_joints());
+  bool have_pending = false;
+  int64_t pending_since_ns = 0;
+  int64_t latest_command_time_ns = -1;
+  int64_t commands_missed = 0;
+
+  auto update_pending = [&]() {
+    have_pending = false;
+    if (stopping) {
+      if (damping_replies_left <= 0) return;
+      --damping_replies_left;
+    }
+    const int64_t period = last_tick < 0 ? period_ns : pending_state.time_ns - last_time_ns;
+    last_tick = pending_state.tick;
+    last_time_ns = pending_state.time_ns;
+    runtime.latest_state() = pending_state;
+    runtime.have_state = true;
+    runtime.run_update(pending_state.time_ns, period, pending_state);
+    if (!stopping && duration_ns > 0 && pending_state.time_ns - first_time_ns >= duration_ns) stopping = true;
+  };
+
+  // Controller time is the robot's clock here (no wall clock enters the run), so the
+  // start time is taken from the first state.
+  link.on_robot_state([&](const handoff::RobotState& state, const handoff_lcm::robot_state_t&) {
+    if (first_time_ns < 0) {
+      first_time_ns = state.time_ns;
+      controller.activate(state.time_ns);
+      runtime.publish_events();
+      if (options.auto_start) {
+        controller.request(handoff::OperatorRequest::kStart, state.time_ns, "operator start");
+        runtime.publish_events();
+      }
+      std::fprintf(stderr, "[runtime] lockstep: first robot state (tick %lld)%s\n", static_cast<long long>(state.tick),
+                   options.lockstep_command ? ", each state waits for its planner command" : "");
+    }
+    if (state.tick <= last_tick || (have_pending && state.tick == pending_state.tick)) {
+      // The bridge re-sent a state it has no answer for (e.g. it started first): answer
+      // again without a second update, so every tick sees exactly one.
+      if (state.tick == last_tick) link.publish_joint_command(runtime.last_command(), state.tick);
+      return;
+    }
+    pending_state = state;  // same sizes every tick: no allocation
+    have_pending = true;
+    pending_since_ns = handoff::monotonic_ns();
+    if (!options.lockstep_command || latest_command_time_ns >= state.time_ns) update_pending();
+  });
+  link.on_command([&](const handoff::CommandVector& command, int64_t time_ns, int64_t) {
+    // Commands act at the state they are stamped for; in free lockstep at the latest state.
+    runtime.on_command(command, options.lockstep_command ? time_ns : last_time_ns);
+    latest_command_time_ns = std::max(latest_command_time_ns, time_ns);
+    if (have_pending && latest_command_time_ns >= pending_state.time_ns) update_pending();
+  });
+  link.on_operator([&](const handoff::lcm_transport::OperatorMessage& message) {
+    if (first_time_ns >= 0) runtime.on_operator(message, have_pending ? pending_state.time_ns : last_time_ns);
+  });
+
+  std::fprintf(stderr, "[runtime] lockstep: waiting for %s\n", link.topics().robot_state.c_str());
+  while (!stopping) {
+    if (g_stop_requested.load()) stopping = true;
+    // A signal interrupting the wait shows up as an LCM error: not a failure then.
+    if (!stopping && link.handle(100) < 0 && !g_stop_requested.load()) {
+      std::fprintf(stderr, "[runtime] LCM receive failed; exiting\n");
+      return 1;
+    }
+    if (have_pending && handoff::monotonic_ns() - pending_since_ns > kLockstepCommandWaitNs) {
+      if (commands_missed++ == 0) {
+        std::fprintf(stderr, "[runtime] lockstep: no planner command for tick %lld within 2 s; going on without "
+                     "it (this run is not reproducible)\n", static_cast<long long>(pending_state.tick));
+      }
+      update_pending();
+    }
+  }
+
+  if (first_time_ns >= 0) {
+    controller.request(handoff::OperatorRequest::kDamp, last_time_ns,
+                       g_stop_signal.load() ? "shutdown (signal)" : "shutdown");
+    runtime.publish_events();
+    // Answer the bridge's next few states with damping so it is not left waiting on a
+    // PD target; give up after a short silence (the bridge may have stopped too).
+    // Shutdown replies do not wait for planner commands.
+    int silent_polls = 0;
+    while (damping_replies_left > 0 && silent_polls < 5) {
+      if (have_pending) update_pending();
+      const int status = link.handle(100);
+      if (status < 0) break;
+      if (have_pending) update_pending();
+      silent_polls = status == 0 ? silent_polls + 1 : 0;
+    }
+    controller.deactivate();
+    runtime.publish_events();
+  }
+  std::fprintf(stderr, "[runtime] lockstep stopped after %lld states (%lld dropped, %lld without their command)\n",
+               static_cast<long long>(link.stats().robot_states), static_cast<long long>(link.stats().dropped()),
+               static_cast<long long>(commands_missed));
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options options;
+  if (!parse_args(argc, argv, &options)) {
+    print_usage(stderr);
+    return 2;
+  }
+
+  handoff::Controller controller;
+  RuntimeFile file;
+  LcmTopics topics;
+  try {
+    file = load_runtime_file(options.config_path);
+    topics = LcmTopics::load(options.config_path);
+    const handoff::RobotConfig robot = handoff::RobotConfig::load(options.robot_path.value_or(file.robot_path));
+    const handoff::PolicyContract contract =
+        handoff::PolicyContract::load(options.policy_path.value_or(file.policy_path));
+    const handoff::ControllerConfig config = handoff::ControllerConfig::load(options.config_path);
+    controller.configure(robot, contract, config);
+  } catch (const handoff::ContractError& e) {
+    std::fprintf(stderr, "[runtime] policy contract error: %s\n", e.what());
+    return 2;
+  } catch (const handoff::ConfigError& e) {
+    std::fprintf(stderr, "[runtime] configuration error: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "[runtime] cannot configure the controller: %s\n", e.what());
+    return 2;
+  }
+  if (!options.lockstep_flag) options.lockstep = file.lockstep;
+  const std::string url = options.lcm_url.value_or(file.lcm_url);
+
+  std::unique_ptr<LcmLink> link;
+  try {
+    link = std::make_unique<LcmLink>(url, topics, handoff::lcm_transport::LinkRole::kController,
+                                     controller.robot().num_joints());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "[runtime] %s\n", e.what());
+    return 1;
+  }
+
+  struct sigaction action {};
+  action.sa_handler = on_signal;
+  sigemptyset(&action.sa_mask);
+  sigaction(SIGINT, &action, nullptr);
+  sigaction(SIGTERM, &action, nullptr);
+
+  std::fprintf(stderr, "[runtime] robot %s, policy %s, %s\n", controller.robot().name.c_str(),
+               controller.contract().name.c_str(), options.lockstep ? "lockstep" : "free-running");
+  Runtime runtime(controller, *link);
+  return options.lockstep ? run_lockstep(controller, *link, runtime, options)
+                          : run_free(controller, *link, runtime, options, file);
+}

@@ -1,0 +1,209 @@
+#include "controller/controller.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <stdexcept>
+
+#include "action/action_processor.hpp"
+#include "command/command_gate.hpp"
+#include "observation/observation_builder.hpp"
+#include "policy/policy_runner.hpp"
+#include "safety/safety_state_machine.hpp"
+#include "tracker/joint_tracker.hpp"
+
+namespace handoff {
+
+namespace {
+using Clock = std::chrono::steady_clock;
+double micros(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double, std::micro>(b - a).count();
+}
+}  // namespace
+
+struct Controller::Impl {
+  RobotConfig robot;
+  PolicyContract contract;
+  ControllerConfig config;
+  bool configured = false;
+
+  CommandGate command_gate;
+  ObservationBuilder observation;
+  PolicyRunner policy;
+  ActionProcessor action;
+  JointTracker tracker;
+  SafetyStateMachine safety;
+
+  int decimation = 1;
+  int64_t ticks_in_policy = 0;    // tracker ticks since POLICY was entered
+  int64_t tick = 0;
+  SafetyMode handled_mode = SafetyMode::kPassive;  // mode whose entry actions ran
+  std::vector<double> last_action;                 // clipped raw action, policy order
+  std::vector<double> motor_targets;
+  JointCommand output;
+  TickTelemetry telemetry;
+
+  void enter_mode(SafetyMode mode, const RobotState& state, int64_t time_ns) {
+    if (mode == SafetyMode::kStandUp) tracker.begin_stand_up(state, time_ns);
+    if (mode == SafetyMode::kPolicy) {
+      observation.reset();
+      std::fill(last_action.begin(), last_action.end(), 0.0);
+      tracker.reset_targets();
+      motor_targets = tracker.targets();  // same size: no allocation
+      ticks_in_policy = 0;
+    }
+    handled_mode = mode;
+  }
+
+  // One policy step: obs -> ONNX -> action -> targets. Returns false on a
+  // non-finite action (already reported to safety).
+  bool run_policy(const RobotState& state, const CommandVector& command, int64_t time_ns) {
+    const Clock::time_point t0 = Clock::now();
+    const std::vector<float>& obs = observation.build(state, command, last_action.data());
+    std::copy(obs.begin(), obs.end(), policy.input());
+    const Clock::time_point t1 = Clock::now();
+    try {
+      policy.run();
+    } catch (const std::exception& e) {
+      safety.fault(std::string("policy error: ") + e.what(), time_ns, tick);
+      return false;
+    }
+    const Clock::time_point t2 = Clock::now();
+    telemetry.obs_us = micros(t0, t1);
+    telemetry.policy_us = micros(t1, t2);
+    std::copy(obs.begin(), obs.end(), telemetry.observation.begin());
+    const float* raw = policy.output();
+    for (int i = 0; i < contract.num_actions(); ++i) telemetry.action[i] = raw[i];
+    if (!action.process(raw, last_action.data(), motor_targets.data())) {
+      safety.fault("non-finite action", time_ns, tick);
+      return false;
+    }
+    tracker.set_targets(motor_targets.data());
+    telemetry.policy_ran = true;
+    return true;
+  }
+
+  void step(int64_t time_ns, const RobotState& state) {
+    safety.check_state(state, time_ns, tick);
+    const CommandVector& command = command_gate.current(time_ns);
+    telemetry.command = command;
+
+    if (safety.mode() != handled_mode) enter_mode(safety.mode(), state, time_ns);
+    if (safety.mode() == SafetyMode::kStandUp) {
+      const bool done = tracker.write_stand_up(time_ns, &output);
+      if (done) {
+        safety.stand_up_complete(config.auto_policy_after_stand_up, time_ns, tick);
+        // Go straight on: the first POLICY tick runs the policy.
+        if (safety.mode() != handled_mode) enter_mode(safety.mode(), state, time_ns);
+      }
+    }
+    if (safety.mode() == SafetyMode::kPolicy) {
+      if (ticks_in_policy % decimation == 0) run_policy(state, command, time_ns);
+      ++ticks_in_policy;
+    }
+    // The policy step may have faulted: re-read the mode for the output.
+    switch (safety.mode()) {
+      case SafetyMode::kPolicy:
+        tracker.write_policy(&output);
+        break;
+      case SafetyMode::kStandUp:
+        break;  // written above
+      case SafetyMode::kPassive:
+      case SafetyMode::kDamp:
+        if (handled_mode != safety.mode()) enter_mode(safety.mode(), state, time_ns);
+        tracker.write_damping(state, &output);
+        break;
+    }
+  }
+};
+
+Controller::Controller() : impl_(std::make_unique<Impl>()) {}
+Controller::~Controller() = default;
+
+void Controller::configure(const RobotConfig& robot, const PolicyContract& contract, const ControllerConfig& config) {
+  contract.validate_against(robot);
+  contract.validate_timing(config.tracker_rate_hz);
+  auto next = std::make_unique<Impl>();
+  next->robot = robot;
+  next->contract = contract;
+  next->config = config;
+  next->decimation = contract.decimation(config.tracker_rate_hz);
+  next->command_gate.configure(contract.command, config.command_timeout_s, config.command_decay_s);
+  next->observation.configure(robot, contract);
+  next->policy.load(contract);
+  if (next->policy.input_dim() != next->observation.total_dim()) {
+    throw ContractError("observation dim " + std::to_string(next->observation.total_dim()) + " != ONNX input dim " +
+                        std::to_string(next->policy.input_dim()) + " (" + contract.source_path + ")");
+  }
+  next->action.configure(robot, contract);
+  next->tracker.configure(robot, contract, config.stand_up_duration_s, config.damping_kd_scale);
+  next->safety.configure(robot, config.safety);
+
+  const int n = robot.num_joints();
+  next->last_action.assign(contract.num_actions(), 0.0);
+  next->motor_targets = robot.default_pose();
+  next->output.resize(n);
+  next->telemetry.action.assign(contract.num_actions(), 0.0);
+  next->telemetry.joint_target.assign(n, 0.0);
+  next->telemetry.observation.assign(next->observation.total_dim(), 0.0f);
+  next->configured = true;
+  impl_ = std::move(next);
+}
+
+void Controller::activate(int64_t time_ns) {
+  if (!impl_->configured) throw std::logic_error("Controller::activate before configure");
+  impl_->safety.activate(time_ns);
+  impl_->handled_mode = SafetyMode::kPassive;
+  impl_->command_gate.reset();
+  impl_->tracker.reset_targets();
+  impl_->tick = 0;
+}
+
+void Controller::deactivate() { impl_->safety.force_damp("deactivate", impl_->telemetry.time_ns, impl_->tick); }
+
+const JointCommand& Controller::update(int64_t time_ns, int64_t period_ns, const RobotState& state) {
+  Impl& s = *impl_;
+  const Clock::time_point start = Clock::now();
+  ++s.tick;
+  s.telemetry.time_ns = time_ns;
+  s.telemetry.tick = s.tick;
+  s.telemetry.policy_ran = false;
+  s.output.time_ns = time_ns;
+  s.output.tick = state.tick;
+  if (!s.configured) return s.output;  // all zero gains: the motors are limp
+  try {
+    s.step(time_ns, state);
+  } catch (const std::exception& e) {
+    s.safety.fault(std::string("controller error: ") + e.what(), time_ns, s.tick);
+  } catch (...) {
+    s.safety.fault("controller error: unknown exception", time_ns, s.tick);
+  }
+  if (s.safety.mode() == SafetyMode::kDamp && s.handled_mode != SafetyMode::kDamp) {
+    // A fault in the middle of the step: make sure the output is damping.
+    s.handled_mode = SafetyMode::kDamp;
+    s.tracker.write_damping(state, &s.output);
+  }
+  s.telemetry.mode = s.safety.mode();
+  std::copy(s.output.q.begin(), s.output.q.end(), s.telemetry.joint_target.begin());
+  s.telemetry.tick_us = micros(start, Clock::now());
+  return s.output;
+}
+
+CommandStatus Controller::set_command(const CommandVector& command, int64_t time_ns) {
+  return impl_->command_gate.submit(command, time_ns);
+}
+
+void Controller::request(OperatorRequest request, int64_t time_ns, const std::string& reason) {
+  impl_->safety.request(request, time_ns, reason, impl_->tick);
+}
+
+SafetyMode Controller::mode() const { return impl_->safety.mode(); }
+const TickTelemetry& Controller::telemetry() const { return impl_->telemetry; }
+const CommandStats& Controller::command_stats() const { return impl_->command_gate.stats(); }
+bool Controller::pop_event(SafetyEvent* event) { return impl_->safety.pop_event(event); }
+void Controller::add_overrun() { ++impl_->telemetry.overruns; }
+const RobotConfig& Controller::robot() const { return impl_->robot; }
+const PolicyContract& Controller::contract() const { return impl_->contract; }
+const ControllerConfig& Controller::config() const { return impl_->config; }
+
+}  // namespace handoff

@@ -1,0 +1,329 @@
+// handoff-sim-bridge: MuJoCo physics speaking the robot's side of the LCM link.
+//
+//   handoff-sim-bridge --scene build/scene/g1_scene.xml --robot config/robots/g1_29dof.yaml
+//                      [--config config/runtime/sim.yaml] [--lcm-url URL] [--lockstep]
+//                      [--physics-hz 500] [--duration S] [--band] [--height-offset M]
+//                      [--command-timeout-ms 50] [--reply-timeout S]
+//
+// Free-running: robot_state_t at 500 Hz paced in real time on absolute deadlines; the
+// latest joint command is held, and after --command-timeout-ms without one the
+// drivers damp. Lockstep: publish the state for tick k, block until the
+// joint_command_t for tick k arrives, apply, step, publish k+1 — as fast as possible.
+// Operator topic (sim only): "sim_reset", "push" (args: force xyz N, duration s),
+// "band_on", "band_off". Exit codes: 0 done, 1 runtime failure, 2 bad arguments/config.
+#include <atomic>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "common/robot_config.hpp"
+#include "common/yaml_fields.hpp"
+#include "loop/rate_loop.hpp"
+#include "sim_bridge/mujoco_sim.hpp"
+#include "transport/lcm/lcm_link.hpp"
+
+namespace {
+
+using handoff::lcm_transport::LcmLink;
+using handoff::lcm_transport::LcmTopics;
+
+std::atomic<bool> g_stop_requested{false};
+void on_signal(int) { g_stop_requested.store(true); }
+
+constexpr double kControlRateHz = 500.0;  // the tracker rate the robot_state_t stream runs at
+
+struct Options {
+  std::string scene_path, robot_path, config_path;
+  std::optional<std::string> lcm_url;
+  bool lockstep = false;
+  double physics_hz = 500.0;
+  double duration_s = 0.0;  // sim time; 0 = until stopped
+  bool band = false;
+  double height_offset = 0.0;
+  double command_timeout_ms = 50.0;
+  double reply_timeout_s = 30.0;
+};
+
+void print_usage(FILE* out) {
+  std::fprintf(out,
+               "usage: handoff-sim-bridge --scene SCENE_XML --robot ROBOT_YAML [--config RUNTIME_YAML]\n"
+               "                          [--lcm-url URL] [--lockstep] [--physics-hz 500] [--duration S] [--band]\n"
+               "                          [--height-offset M] [--command-timeout-ms 50] [--reply-timeout S]\n"
+               "  --config supplies topic names and the LCM URL (defaults: the HANDOFF_* topics, udpm ttl=0).\n"
+               "  Generate the scene with: python -m handoff_tools.sim.scene --robot ROBOT_YAML --out SCENE_XML\n");
+}
+
+bool parse_number(const char* name, const char* text, double* out) {
+  char* end = nullptr;
+  *out = std::strtod(text, &end);
+  if (end == text || *end != '\0' || !std::isfinite(*out)) {
+    std::fprintf(stderr, "[sim-bridge] %s needs a number, got '%s'\n", name, text);
+    return false;
+  }
+  return true;
+}
+
+bool parse_args(int argc, char** argv, Options* options) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    const bool has_value = i + 1 < argc;
+    auto need_value = [&]() {
+      if (!has_value) std::fprintf(stderr, "[sim-bridge] %s needs a value\n", arg.c_str());
+      return has_value;
+    };
+    if (arg == "--scene") {
+      if (!need_value()) return false;
+      options->scene_path = argv[++i];
+    } else if (arg == "--robot") {
+      if (!need_value()) return false;
+      options->robot_path = argv[++i];
+    } else if (arg == "--config") {
+      if (!need_value()) return false;
+      options->config_path = argv[++i];
+    } else if (arg == "--lcm-url") {
+      if (!need_value()) return false;
+      options->lcm_url = argv[++i];
+    } else if (arg == "--physics-hz") {
+      if (!need_value() || !parse_number("--physics-hz", argv[++i], &options->physics_hz)) return false;
+    } else if (arg == "--duration") {
+      if (!need_value() || !parse_number("--duration", argv[++i], &options->duration_s)) return false;
+    } else if (arg == "--height-offset") {
+      if (!need_value() || !parse_number("--height-offset", argv[++i], &options->height_offset)) return false;
+    } else if (arg == "--command-timeout-ms") {
+      if (!need_value() || !parse_number("--command-timeout-ms", argv[++i], &options->command_timeout_ms)) return false;
+    } else if (arg == "--reply-timeout") {
+      if (!need_value() || !parse_number("--reply-timeout", argv[++i], &options->reply_timeout_s)) return false;
+    } else if (arg == "--lockstep") {
+      options->lockstep = true;
+    } else if (arg == "--band") {
+      options->band = true;
+    } else if (arg == "--help" || arg == "-h") {
+      print_usage(stdout);
+      std::exit(0);
+    } else {
+      std::fprintf(stderr, "[sim-bridge] unknown argument '%s'\n", arg.c_str());
+      return false;
+    }
+  }
+  if (options->scene_path.empty() || options->robot_path.empty()) {
+    std::fprintf(stderr, "[sim-bridge] --scene and --robot are required\n");
+    return false;
+  }
+  return true;
+}
+
+std::string url_from_config(const std::string& path) {
+  namespace yf = handoff::yaml_fields;
+  const YAML::Node root = yf::load_file(path);
+  if (root["transport"] && root["transport"]["url"]) {
+    return yf::as_string(root["transport"]["url"], "transport.url", path);
+  }
+  return "";
+}
+
+class Bridge {
+ public:
+  Bridge(handoff::MujocoSim& sim, LcmLink& link, const Options& options)
+      : sim_(sim), link_(link), options_(options) {
+    state_.resize(sim.num_joints());
+    link.on_joint_command([this](const handoff::JointCommand& command) { on_joint_command(command); });
+    link.on_operator([this](const handoff::lcm_transport::OperatorMessage& message) { on_operator(message); });
+  }
+
+  void publish_state() {
+    sim_.state(&state_);
+    link_.publish_robot_state(state_, sim_.base_position(), sim_.base_linear_velocity());
+  }
+
+  bool finished() const {
+    return options_.duration_s > 0.0 && static_cast<double>(sim_.time_ns()) * 1e-9 >= options_.duration_s - 1e-9;
+  }
+
+  void report(const char* prefix) {
+    const auto pos = sim_.base_position();
+    std::fprintf(stderr,
+                 "[sim-bridge] %st=%.2f s tick %lld pelvis (%.3f, %.3f, %.3f) m%s%s; commands %lld, stale %lld, "
+                 "dropped %lld\n",
+                 prefix, static_cast<double>(sim_.time_ns()) * 1e-9, static_cast<long long>(sim_.tick()), pos[0],
+                 pos[1], pos[2], sim_.band_enabled() ? ", band on" : "",
+                 sim_.command_timed_out() ? ", damping (no command)" : "",
+                 static_cast<long long>(link_.stats().joint_commands), static_cast<long long>(stale_commands_),
+                 static_cast<long long>(link_.stats().dropped()));
+  }
+
+  int run_free() {
+    handoff::RateLoop loop(kControlRateHz);
+    publish_state();
+    loop.start();
+    int64_t last_report_ns = handoff::monotonic_ns();
+    while (!g_stop_requested.load() && !finished()) {
+      const handoff::RateLoop::Tick tick = loop.wait();
+      if (link_.handle_pending() < 0 && !g_stop_requested.load()) {
+        std::fprintf(stderr, "[sim-bridge] LCM receive failed\n");
+        return 1;
+      }
+      sim_.step();
+      publish_state();
+      if (tick.time_ns - last_report_ns >= 5'000'000'000LL) {
+        report("");
+        last_report_ns = tick.time_ns;
+      }
+    }
+    report("stopped: ");
+    print_checksum();
+    std::fprintf(stderr, "[sim-bridge] %s\n", loop.report().c_str());
+    return 0;
+  }
+
+  int run_lockstep() {
+    const int64_t report_every = static_cast<int64_t>(kControlRateHz * 5);
+    while (!g_stop_requested.load() && !finished()) {
+      awaiting_tick_ = sim_.tick();
+      reply_received_ = false;
+      publish_state();
+      const int64_t wait_start = handoff::monotonic_ns();
+      int64_t last_resend = wait_start;
+      bool warned = false;
+      while (!reply_received_) {
+        if (g_stop_requested.load()) break;
+        const int status = link_.handle(100);
+        if (status < 0 && !g_stop_requested.load()) {
+          std::fprintf(stderr, "[sim-bridge] LCM receive failed\n");
+          return 1;
+        }
+        if (reply_received_) break;
+        const int64_t now = handoff::monotonic_ns();
+        if (now - wait_start > static_cast<int64_t>(options_.reply_timeout_s * 1e9)) {
+          std::fprintf(stderr,
+                       "[sim-bridge] lockstep: no joint_command for tick %lld within %.0f s; is handoff-runtime "
+                       "running with --lockstep on the same LCM URL and topics?\n",
+                       static_cast<long long>(awaiting_tick_), options_.reply_timeout_s);
+          return 1;
+        }
+        if (now - last_resend >= 1'000'000'000LL) {
+          // The runtime may have subscribed after the first publish: offer the state again
+          // (it answers a repeated tick without a second update).
+          if (!warned) {
+            std::fprintf(stderr, "[sim-bridge] lockstep: waiting for the joint_command of tick %lld ...\n",
+                         static_cast<long long>(awaiting_tick_));
+            warned = true;
+          }
+          publish_state();
+          last_resend = now;
+        }
+      }
+      if (!reply_received_) break;
+      sim_.step();
+      if (sim_.tick() % report_every == 0) report("");
+    }
+    report("stopped: ");
+    print_checksum();
+    return 0;
+  }
+
+  // Full-precision fingerprint of the final physics state: equal across lockstep runs.
+  void print_checksum() {
+    double sum = 0.0;
+    for (int i = 0; i < sim_.model()->nq; ++i) sum += (i + 1) * sim_.data()->qpos[i];
+    for (int i = 0; i < sim_.model()->nv; ++i) sum += (i + 1) * 1e-3 * sim_.data()->qvel[i];
+    std::fprintf(stderr, "[sim-bridge] final state checksum %.17g at tick %lld\n", sum,
+                 static_cast<long long>(sim_.tick()));
+  }
+
+ private:
+  void on_joint_command(const handoff::JointCommand& command) {
+    if (options_.lockstep) {
+      // Only the answer to the state just published moves the sim; late or repeated
+      // replies (to re-offered states) are ignored.
+      if (command.tick != awaiting_tick_ || reply_received_) {
+        ++stale_commands_;
+        return;
+      }
+      reply_received_ = true;
+    }
+    sim_.apply(command);
+  }
+
+  void on_operator(const handoff::lcm_transport::OperatorMessage& message) {
+    const std::string& request = message.request;
+    if (request == "sim_reset") {
+      sim_.reset(options_.height_offset);
+      report("reset: ");
+    } else if (request == "push") {
+      sim_.push({message.args[0], message.args[1], message.args[2]}, message.args[3]);
+      std::fprintf(stderr, "[sim-bridge] push (%.1f, %.1f, %.1f) N for %.3f s\n", message.args[0], message.args[1],
+                   message.args[2], message.args[3]);
+    } else if (request == "band_on" || request == "band_off") {
+      sim_.set_band(request == "band_on");
+      std::fprintf(stderr, "[sim-bridge] elastic band %s\n", request == "band_on" ? "on" : "off");
+    }
+    // Controller requests (start, damp, ...) share the topic and are the runtime's.
+  }
+
+  handoff::MujocoSim& sim_;
+  LcmLink& link_;
+  const Options& options_;
+  handoff::RobotState state_;
+  int64_t awaiting_tick_ = -1;
+  bool reply_received_ = false;
+  int64_t stale_commands_ = 0;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options options;
+  if (!parse_args(argc, argv, &options)) {
+    print_usage(stderr);
+    return 2;
+  }
+
+  std::unique_ptr<handoff::MujocoSim> sim;
+  LcmTopics topics;
+  std::string url = "udpm://239.255.76.67:7667?ttl=0";
+  try {
+    if (!options.config_path.empty()) {
+      topics = LcmTopics::load(options.config_path);
+      const std::string configured = url_from_config(options.config_path);
+      if (!configured.empty()) url = configured;
+    }
+    const handoff::RobotConfig robot = handoff::RobotConfig::load(options.robot_path);
+    handoff::MujocoSimOptions sim_options;
+    sim_options.scene_xml = options.scene_path;
+    sim_options.control_rate_hz = kControlRateHz;
+    sim_options.physics_rate_hz = options.physics_hz;
+    // Lockstep answers every tick, so a timeout could only fire spuriously.
+    sim_options.command_timeout_s = options.lockstep ? 0.0 : options.command_timeout_ms * 1e-3;
+    sim = std::make_unique<handoff::MujocoSim>(robot, sim_options);
+    sim->reset(options.height_offset);
+    sim->set_band(options.band);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "[sim-bridge] %s\n", e.what());
+    return 2;
+  }
+  if (options.lcm_url) url = *options.lcm_url;
+
+  std::unique_ptr<LcmLink> link;
+  try {
+    link = std::make_unique<LcmLink>(url, topics, handoff::lcm_transport::LinkRole::kRobot, sim->num_joints());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "[sim-bridge] %s\n", e.what());
+    return 1;
+  }
+
+  struct sigaction action {};
+  action.sa_handler = on_signal;
+  sigemptyset(&action.sa_mask);
+  sigaction(SIGINT, &action, nullptr);
+  sigaction(SIGTERM, &action, nullptr);
+
+  std::fprintf(stderr, "[sim-bridge] %s: %d joints, physics %.0f Hz (%d substeps), %s on %s%s\n",
+               options.scene_path.c_str(), sim->num_joints(), options.physics_hz, sim->substeps(),
+               options.lockstep ? "lockstep" : "free-running", url.c_str(), options.band ? ", band on" : "");
+  Bridge bridge(*sim, *link, options);
+  return options.lockstep ? bridge.run_lockstep() : bridge.run_free();
+}

@@ -1,0 +1,117 @@
+// MuJoCo physics playing the robot's side of the link: the scene from
+// handoff_tools.sim.scene (one torque motor per joint, motor order), the motor
+// drivers' PD law, IMU sensors, an elastic band for start-up and push disturbances.
+// Used by handoff-sim-bridge and in-process by tests and the Python bindings.
+#pragma once
+
+#include <mujoco/mujoco.h>
+
+#include <array>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "common/robot_config.hpp"
+#include "common/types.hpp"
+
+namespace handoff {
+
+class SimError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct MujocoSimOptions {
+  std::string scene_xml;
+  double control_rate_hz = 500.0;   // rate of apply()/step()/state()
+  double physics_rate_hz = 500.0;   // an integer multiple of the control rate, 500..1000 Hz
+  // Without a joint command for this long (sim time) the drivers fall back to
+  // damping, as the G1's do. <= 0 disables it (lockstep: every tick has a command).
+  double command_timeout_s = 0.05;
+  double damping_kd_scale = 1.0;    // damping: kp = 0, kd = scale * config kd
+  // Elastic band (Unitree's unitree_mujoco model): a spring-damper from an anchor
+  // `band_height` above the start pelvis position with rest length `band_height`,
+  // so its equilibrium is the start position.
+  double band_stiffness = 10000.0;  // N/m
+  double band_damping = 1000.0;     // N s/m
+  double band_height = 1.0;         // m
+};
+
+class MujocoSim {
+ public:
+  MujocoSim(const RobotConfig& robot, const MujocoSimOptions& options);  // throws SimError
+  ~MujocoSim();
+  MujocoSim(const MujocoSim&) = delete;
+  MujocoSim& operator=(const MujocoSim&) = delete;
+
+  // Back to keyframe "stand", pelvis raised by `height_offset`; drivers damp until the
+  // next command, the band keeps its on/off state and is re-anchored, pushes end.
+  // The tick counter keeps counting so lockstep replies stay unambiguous.
+  void reset(double height_offset = 0.0);
+
+  // Holds the PD targets until the next apply(); sizes must be num_joints (checked).
+  void apply(const JointCommand& command);
+  // One control period: physics_rate/control_rate substeps, the motor law evaluated
+  // on every substep with the held targets (as motor drivers do between commands).
+  void step();
+
+  void state(RobotState* out) const;
+  std::array<double, 3> base_position() const;         // world
+  std::array<double, 3> base_linear_velocity() const;  // world
+  std::array<double, 4> base_quaternion() const;       // wxyz, world
+
+  void set_band(bool enabled);
+  bool band_enabled() const { return band_enabled_; }
+  // External force on the root body (world frame, N) for `duration_s` of sim time.
+  void push(const std::array<double, 3>& force, double duration_s);
+
+  bool command_timed_out() const;  // damping is being applied instead of the command
+  int64_t tick() const { return tick_; }
+  double time() const { return data_->time; }  // physics time since the last reset, s
+  // The message clock: ticks since construction times the control period (monotonic
+  // across resets, exact in integer nanoseconds).
+  int64_t time_ns() const { return tick_ * control_period_ns_; }
+  int substeps() const { return substeps_; }
+  int num_joints() const { return static_cast<int>(joints_.size()); }
+  const std::vector<double>& applied_torque() const { return applied_torque_; }
+  const std::vector<int>& joint_ids() const { return joint_ids_; }  // MuJoCo joint id per motor
+  const RobotConfig& robot() const { return robot_; }
+
+  const mjModel* model() const { return model_; }
+  mjData* data() { return data_; }
+
+ private:
+  struct Joint {
+    int qpos_adr = 0, dof_adr = 0, actuator = 0;
+    double effort_limit = 0.0, damping_kd = 0.0;
+  };
+  void apply_motor_law();
+  void apply_external_forces();
+  int sensor_adr(const char* name, int dim) const;
+
+  RobotConfig robot_;
+  MujocoSimOptions options_;
+  mjModel* model_ = nullptr;
+  mjData* data_ = nullptr;
+  std::vector<Joint> joints_;
+  std::vector<int> joint_ids_;
+  int root_body_ = -1, root_qpos_adr_ = 0, root_dof_adr_ = 0, stand_key_ = -1;
+  int quat_adr_ = 0, gyro_adr_ = 0, accel_adr_ = 0;
+  int substeps_ = 1;
+  int64_t control_period_ns_ = 2'000'000;
+  int64_t tick_ = 0;
+
+  JointCommand held_;
+  bool have_command_ = false;
+  double last_command_time_ = 0.0;
+  std::vector<double> applied_torque_;
+
+  bool band_enabled_ = false;
+  std::array<double, 3> band_anchor_{};
+  std::array<double, 3> push_force_{};
+  double push_until_ = -1.0;
+  bool stage1_current_ = false;  // mj_step1 results match the current qpos/qvel
+};
+
+}  // namespace handoff

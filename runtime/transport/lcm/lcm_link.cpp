@@ -1,0 +1,192 @@
+#include "transport/lcm/lcm_link.hpp"
+
+#include <cstdio>
+
+#include "common/yaml_fields.hpp"
+
+namespace handoff::lcm_transport {
+
+LcmTopics LcmTopics::load(const std::string& runtime_yaml_path) {
+  namespace yf = yaml_fields;
+  const YAML::Node root = yf::load_file(runtime_yaml_path);
+  LcmTopics topics;
+  const YAML::Node section = root["topics"];
+  if (!section) return topics;
+  if (!section.IsMap()) yf::fail(runtime_yaml_path, "topics", "expected a mapping");
+  struct Field { const char* key; std::string* value; };
+  const Field fields[] = {
+      {"command", &topics.command},           {"robot_state", &topics.robot_state},
+      {"joint_command", &topics.joint_command}, {"telemetry", &topics.telemetry},
+      {"operator", &topics.operator_request}, {"safety_event", &topics.safety_event},
+  };
+  for (const Field& field : fields) {
+    if (section[field.key]) {
+      *field.value = yf::as_string(section[field.key], yf::join("topics", field.key), runtime_yaml_path);
+      if (field.value->empty()) yf::fail(runtime_yaml_path, yf::join("topics", field.key), "empty topic name");
+    }
+  }
+  return topics;
+}
+
+LcmLink::LcmLink(const std::string& url, const LcmTopics& topics, LinkRole role, int num_joints)
+    : lcm_(url), topics_(topics), role_(role), num_joints_(num_joints) {
+  if (!lcm_.good()) {
+    throw TransportError("cannot open LCM at '" + url +
+                         "' (udpm needs a multicast route, e.g. `ip route add 239.0.0.0/8 dev lo`)");
+  }
+  if (num_joints <= 0) throw TransportError("LcmLink: num_joints must be positive");
+
+  preallocate(num_joints, &rx_robot_state_);
+  preallocate(num_joints, &rx_joint_command_);
+  preallocate(num_joints, &tx_robot_state_);
+  preallocate(num_joints, &tx_joint_command_);
+  robot_state_.resize(num_joints);
+  joint_command_.resize(num_joints);
+  rx_operator_.request.reserve(64);
+  operator_message_.request.reserve(64);
+  tx_safety_event_.reason.reserve(256);
+  tx_buffer_.resize(64 * 1024);
+
+  if (role == LinkRole::kController) {
+    lcm_.subscribeFunction(topics_.robot_state, &LcmLink::on_raw_robot_state, this);
+    lcm_.subscribeFunction(topics_.command, &LcmLink::on_raw_command, this);
+  } else {
+    lcm_.subscribeFunction(topics_.joint_command, &LcmLink::on_raw_joint_command, this);
+  }
+  lcm_.subscribeFunction(topics_.operator_request, &LcmLink::on_raw_operator, this);
+}
+
+LcmLink::~LcmLink() = default;
+
+int LcmLink::handle(int timeout_ms) { return lcm_.handleTimeout(timeout_ms); }
+
+int LcmLink::handle_pending() {
+  int handled = 0;
+  while (true) {
+    const int status = lcm_.handleTimeout(0);
+    if (status <= 0) return status < 0 ? status : handled;
+    ++handled;
+  }
+}
+
+void LcmLink::drop(const std::string& channel, DecodeError error, const char* detail) {
+  switch (error) {
+    case DecodeError::kMalformed: ++stats_.malformed; break;
+    case DecodeError::kSizeMismatch: ++stats_.size_mismatch; break;
+    case DecodeError::kNonFinite: ++stats_.non_finite; break;
+    case DecodeError::kInvalidValue: ++stats_.invalid_value; break;
+    case DecodeError::kNone: return;
+  }
+  const int64_t dropped = stats_.dropped();
+  // Every drop is counted; only the first few and then every 1000th are printed so a
+  // flooding sender cannot stall the control loop on stderr.
+  if (dropped <= 10 || dropped % 1000 == 0) {
+    std::fprintf(stderr, "[lcm] dropped a message on %s: %s%s%s (%lld dropped so far)\n", channel.c_str(),
+                 to_string(error), detail[0] ? ", " : "", detail, static_cast<long long>(dropped));
+  }
+}
+
+void LcmLink::on_raw_robot_state(const lcm::ReceiveBuffer* rbuf, const std::string& channel, LcmLink* self) {
+  DecodeError error = decode_bytes(rbuf->data, static_cast<int>(rbuf->data_size), &self->rx_robot_state_);
+  if (error == DecodeError::kNone) error = from_message(self->rx_robot_state_, self->num_joints_, &self->robot_state_);
+  if (error != DecodeError::kNone) {
+    self->drop(channel, error, error == DecodeError::kSizeMismatch ? "num_joints differs from the robot config" : "");
+    return;
+  }
+  ++self->stats_.robot_states;
+  if (self->robot_state_handler_) self->robot_state_handler_(self->robot_state_, self->rx_robot_state_);
+}
+
+void LcmLink::on_raw_joint_command(const lcm::ReceiveBuffer* rbuf, const std::string& channel, LcmLink* self) {
+  DecodeError error = decode_bytes(rbuf->data, static_cast<int>(rbuf->data_size), &self->rx_joint_command_);
+  if (error == DecodeError::kNone) {
+    error = from_message(self->rx_joint_command_, self->num_joints_, &self->joint_command_);
+  }
+  if (error != DecodeError::kNone) {
+    self->drop(channel, error, error == DecodeError::kSizeMismatch ? "num_joints differs from the robot config" : "");
+    return;
+  }
+  ++self->stats_.joint_commands;
+  if (self->joint_command_handler_) self->joint_command_handler_(self->joint_command_);
+}
+
+void LcmLink::on_raw_command(const lcm::ReceiveBuffer* rbuf, const std::string& channel, LcmLink* self) {
+  const DecodeError error = decode_bytes(rbuf->data, static_cast<int>(rbuf->data_size), &self->rx_command_);
+  if (error != DecodeError::kNone) {
+    self->drop(channel, error, "");
+    return;
+  }
+  ++self->stats_.commands;
+  CommandVector command{};
+  from_message(self->rx_command_, &command);
+  if (self->command_handler_) self->command_handler_(command, utime_to_ns(self->rx_command_.utime), self->rx_command_.seq);
+}
+
+void LcmLink::on_raw_operator(const lcm::ReceiveBuffer* rbuf, const std::string& channel, LcmLink* self) {
+  const DecodeError error = decode_bytes(rbuf->data, static_cast<int>(rbuf->data_size), &self->rx_operator_);
+  if (error != DecodeError::kNone) {
+    self->drop(channel, error, "");
+    return;
+  }
+  ++self->stats_.operator_requests;
+  OperatorMessage& message = self->operator_message_;
+  message.time_ns = utime_to_ns(self->rx_operator_.utime);
+  message.seq = self->rx_operator_.seq;
+  message.request = self->rx_operator_.request;
+  for (int i = 0; i < 6; ++i) message.args[i] = self->rx_operator_.args[i];
+  if (self->operator_handler_) self->operator_handler_(message);
+}
+
+template <typename Msg>
+bool LcmLink::publish_encoded(const std::string& channel, const Msg& msg) {
+  const int size = msg.getEncodedSize();
+  // Grows at most a few times (the first large telemetry); never per tick afterwards.
+  if (static_cast<size_t>(size) > tx_buffer_.size()) tx_buffer_.resize(static_cast<size_t>(size) * 2);
+  const int encoded = msg.encode(tx_buffer_.data(), 0, static_cast<int>(tx_buffer_.size()));
+  if (encoded < 0 || lcm_.publish(channel, tx_buffer_.data(), static_cast<unsigned int>(encoded)) != 0) {
+    ++stats_.publish_failures;
+    return false;
+  }
+  return true;
+}
+
+bool LcmLink::publish_joint_command(const JointCommand& command, int64_t tick) {
+  to_message(command, &tx_joint_command_);
+  tx_joint_command_.tick = tick;
+  return publish_encoded(topics_.joint_command, tx_joint_command_);
+}
+
+bool LcmLink::publish_telemetry(const TickTelemetry& telemetry, const CommandStats& stats) {
+  to_message(telemetry, stats, &tx_telemetry_);
+  return publish_encoded(topics_.telemetry, tx_telemetry_);
+}
+
+bool LcmLink::publish_safety_event(const SafetyEvent& event) {
+  to_message(event, &tx_safety_event_);
+  return publish_encoded(topics_.safety_event, tx_safety_event_);
+}
+
+bool LcmLink::publish_robot_state(const RobotState& state, const std::array<double, 3>& base_pos,
+                                  const std::array<double, 3>& base_lin_vel) {
+  to_message(state, &tx_robot_state_);
+  for (int i = 0; i < 3; ++i) {
+    tx_robot_state_.base_pos[i] = base_pos[i];
+    tx_robot_state_.base_lin_vel[i] = base_lin_vel[i];
+  }
+  return publish_encoded(topics_.robot_state, tx_robot_state_);
+}
+
+bool LcmLink::publish_operator(const std::string& request, const std::array<double, 6>& args, int64_t time_ns) {
+  tx_operator_.utime = ns_to_utime(time_ns);
+  tx_operator_.seq = ++operator_seq_;
+  tx_operator_.request = request;
+  for (int i = 0; i < 6; ++i) tx_operator_.args[i] = args[i];
+  return publish_encoded(topics_.operator_request, tx_operator_);
+}
+
+bool LcmLink::publish_command(const CommandVector& command, int64_t time_ns) {
+  to_message(command, time_ns, ++command_seq_, &tx_command_);
+  return publish_encoded(topics_.command, tx_command_);
+}
+
+}  // namespace handoff::lcm_transport

@@ -1,0 +1,118 @@
+// Counts heap allocations during steady-state Controller::update(). The global
+// operator new/delete of this test binary are replaced; counting is gated by a flag
+// so the rest of the suite is unaffected.
+#include <atomic>
+#include <cstdlib>
+#include <algorithm>
+#include <new>
+
+#include "policy/policy_runner.hpp"
+#include "test_support.hpp"
+
+namespace {
+std::atomic<bool> g_counting{false};
+std::atomic<long> g_allocations{0};
+
+void* counted_alloc(std::size_t size) {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  throw std::bad_alloc();
+}
+void* counted_aligned_alloc(std::size_t size, std::align_val_t align) {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
+  const std::size_t a = static_cast<std::size_t>(align);
+  if (void* p = std::aligned_alloc(a, (size + a - 1) / a * a)) return p;
+  throw std::bad_alloc();
+}
+
+struct CountScope {
+  CountScope() {
+    g_allocations = 0;
+    g_counting = true;
+  }
+  ~CountScope() { g_counting = false; }
+  long count() const { return g_allocations.load(); }
+};
+}  // namespace
+
+void* operator new(std::size_t size) { return counted_alloc(size); }
+void* operator new[](std::size_t size) { return counted_alloc(size); }
+void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
+  try { return counted_alloc(size); } catch (...) { return nullptr; }
+}
+void* operator new[](std::size_t size, const std::nothrow_t&) noexcept {
+  try { return counted_alloc(size); } catch (...) { return nullptr; }
+}
+void* operator new(std::size_t size, std::align_val_t align) { return counted_aligned_alloc(size, align); }
+void* operator new[](std::size_t size, std::align_val_t align) { return counted_aligned_alloc(size, align); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+
+namespace handoff {
+namespace {
+
+// ONNX Runtime's Session::Run makes a few dozen small allocations of its own per
+// call (execution frame bookkeeping) that no session option removes. So: ticks
+// without a policy step must not allocate at all, and a policy tick must allocate
+// exactly what a bare PolicyRunner::run does - the controller adds nothing.
+TEST(ControllerAllocations, SteadyStateUpdateDoesNotAllocate) {
+  test::ensure_site_packages();
+  const RobotConfig robot = RobotConfig::load(test::robot_yaml());
+  const PolicyContract contract = PolicyContract::load(test::holosoma_yaml());
+
+  PolicyRunner bare;
+  bare.load(contract);
+  for (int i = 0; i < 3; ++i) bare.run();
+  long ort_run_allocations = 0;
+  {
+    CountScope scope;
+    bare.run();
+    ort_run_allocations = scope.count();
+  }
+
+  ControllerConfig config = ControllerConfig::load(test::source_path("config/runtime/sim.yaml"));
+  config.stand_up_duration_s = 0.05;
+  Controller controller;
+  controller.configure(robot, contract, config);
+  int64_t time_ns = 1'000'000'000;
+  controller.activate(time_ns);
+  RobotState state = test::standing_state(robot, time_ns);
+  controller.request(OperatorRequest::kStart, time_ns);
+  CommandVector command = contract.command.hold;
+  command[kVx] = 0.4;
+  auto tick = [&] {
+    time_ns += 2'000'000;
+    state.time_ns = time_ns;
+    controller.update(time_ns, 2'000'000, state);
+  };
+  for (int i = 0; i < 100; ++i) tick();  // through stand-up into POLICY, warm
+  ASSERT_EQ(controller.mode(), SafetyMode::kPolicy);
+
+  long tracker_tick_allocations = 0, policy_tick_allocations_max = 0, policy_runs = 0;
+  for (int i = 0; i < 200; ++i) {
+    CountScope scope;
+    if (i % 25 == 0) controller.set_command(command, time_ns);
+    tick();
+    if (controller.telemetry().policy_ran) {
+      ++policy_runs;
+      policy_tick_allocations_max = std::max(policy_tick_allocations_max, scope.count());
+    } else {
+      tracker_tick_allocations += scope.count();
+    }
+  }
+  EXPECT_EQ(policy_runs, 20);
+  EXPECT_EQ(controller.mode(), SafetyMode::kPolicy);
+  EXPECT_EQ(tracker_tick_allocations, 0) << "allocations in 180 ticks without a policy step";
+  EXPECT_LE(policy_tick_allocations_max, ort_run_allocations)
+      << "a policy tick allocates more than ONNX Runtime's own Run (" << ort_run_allocations << ")";
+  RecordProperty("ort_run_allocations", static_cast<int>(ort_run_allocations));
+}
+
+}  // namespace
+}  // namespace handoff

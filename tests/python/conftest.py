@@ -1,0 +1,28 @@
+"""Shared fixtures: repo paths on sys.path so `handoff_tools` imports without installing."""
+
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+if str(REPO_ROOT / "python") not in sys.path:
+    sys.path.insert(0, str(REPO_ROOT / "python"))
+
+ROBOT_YAML = REPO_ROOT / "config" / "robots" / "g1_29dof.yaml"
+HOLOSOMA_CONTRACT = REPO_ROOT / "config" / "policies" / "holosoma_g1_walk.yaml"
+STUDENT_CONTRACT = REPO_ROOT / "config" / "policies" / "handoff_student.template.yaml"
+RUNTIME_BINARY = REPO_ROOT / "build" / "release" / "runtime" / "handoff-runtime"
+
+
+@pytest.fixture(scope="session")
+def robot():
+    from handoff_tools.robot.config import load_robot
+    return load_robot(ROBOT_YAML)
+
+
+@pytest.fixture
+def requires_runtime_binary():
+    """Sim-in-the-loop tests need the C++ build; skip cleanly without it."""
+    if not RUNTIME_BINARY.is_file():
+        pytest.skip(f"{RUNTIME_BINARY} not built (make build)")
