@@ -163,6 +163,18 @@ void MujocoSim::apply_external_forces() {
                                options_.band_damping * along;
       for (int k = 0; k < 3; ++k) force[k] += magnitude * dir[k];
     }
+    // Levelling torque: rotate the pelvis z axis back onto world z, damp roll/pitch rates.
+    const double* R = data_->xmat + 9 * root_body_;  // body-to-world, row-major
+    const double up[3] = {R[2], R[5], R[8]};           // pelvis z axis in the world
+    const double axis[3] = {up[1], -up[0], 0.0};       // up x world_z
+    const double* w_local = data_->qvel + root_dof_adr_ + 3;
+    double w[3];
+    for (int r = 0; r < 3; ++r) w[r] = R[3 * r] * w_local[0] + R[3 * r + 1] * w_local[1] + R[3 * r + 2] * w_local[2];
+    const double sin_tilt = std::sqrt(axis[0] * axis[0] + axis[1] * axis[1]);
+    const double tilt = std::atan2(sin_tilt, up[2]);
+    const double gain = sin_tilt > 1e-9 ? options_.band_level_stiffness * tilt / sin_tilt : options_.band_level_stiffness;
+    force[3] += gain * axis[0] - options_.band_level_damping * w[0];
+    force[4] += gain * axis[1] - options_.band_level_damping * w[1];
   }
   if (data_->time < push_until_) {
     for (int k = 0; k < 3; ++k) force[k] += push_force_[k];

@@ -36,6 +36,10 @@ struct MujocoSimOptions {
   double band_stiffness = 10000.0;  // N/m
   double band_damping = 1000.0;     // N s/m
   double band_height = 1.0;         // m
+  // The band also keeps the pelvis level (roll/pitch; yaw is free): with only the
+  // joints' PD gains the G1 pivots about a position-only band within ~2 s.
+  double band_level_stiffness = 300.0;  // N m / rad
+  double band_level_damping = 30.0;     // N m s / rad
 };
 
 class MujocoSim {

@@ -307,8 +307,7 @@ class SimSession:
         return argv + (["--lockstep", "--lockstep-command"] if self.opts.lockstep else [])
 
     def logger_argv(self) -> list[str]:
-        logger = Path(sys.executable).parent / "lcm-logger"
-        return [str(logger), "-q", "-f", "-l", self.p.url, str(self.log_path)]
+        return [str(lcm_logger_binary()), "-q", "-f", "-l", logger_url(self.p.url), str(self.log_path)]
 
     # -- LCM
     def _on_state(self, channel, data) -> None:
@@ -489,6 +488,36 @@ class SimSession:
             print(f"[sim] rendered {len(frames)} frames into {self.opts.render_dir}", flush=True)
         print(f"[sim] log: {self.log_path}", flush=True)
         return report
+
+
+def lcm_logger_binary() -> Path:
+    """The C lcm-logger itself, not the pip package's Python wrapper (.venv/bin/lcm-logger).
+
+    The wrapper runs the binary with subprocess.call, which answers our SIGINT with a
+    SIGKILL of the binary, so the log's last flush interval (the shutdown transition)
+    was lost; and where SIGINT is ignored (a background job) the wrapper was killed
+    after STOP_TIMEOUT_S and the binary was left running, orphaned.
+    """
+    import lcm
+
+    binary = Path(lcm.__file__).resolve().parent.parent / "bin" / "lcm-logger"
+    return binary if os.access(binary, os.X_OK) else Path(sys.executable).parent / "lcm-logger"
+
+
+LOGGER_RECV_BUF_BYTES = 4 * 1024 * 1024
+
+
+def logger_url(url: str) -> str:
+    """The LCM URL for lcm-logger, with a large socket receive buffer on udpm.
+
+    The logger is the one listener nothing waits for: on a busy machine (lockstep keeps
+    every core busy) its receive thread can be starved for a tenth of a second, which
+    overflows the default ~200 KB buffer (about 50 ticks of traffic) and silently drops
+    datagrams from the log. The kernel caps the request at net.core.rmem_max.
+    """
+    if not url.startswith("udpm://") or "recv_buf_size=" in url:
+        return url
+    return f"{url}{'&' if '?' in url else '?'}recv_buf_size={LOGGER_RECV_BUF_BYTES}"
 
 
 def topics_label(p: PreparedSim) -> str:
