@@ -166,7 +166,7 @@ const JointCommand& Controller::update(int64_t time_ns, int64_t period_ns, const
   const Clock::time_point start = Clock::now();
   ++s.tick;
   s.telemetry.time_ns = time_ns;
-  s.telemetry.tick = s.tick;
+  s.telemetry.tick = state.tick;  // the robot's tick, so logs join telemetry to states
   s.telemetry.policy_ran = false;
   s.output.time_ns = time_ns;
   s.output.tick = state.tick;
