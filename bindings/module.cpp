@@ -14,6 +14,7 @@
 
 namespace py = pybind11;
 using namespace handoff;
+void bind_cop_filter(py::module_& m);  // bind_cop_filter.cpp
 
 namespace {
 
@@ -221,4 +222,5 @@ PYBIND11_MODULE(_runtime, m) {
             return py::array_t<float>(obs.size(), obs.data());
           },
           py::arg("state"), py::arg("command"), py::arg("last_action"));
+  bind_cop_filter(m);
 }

@@ -4,6 +4,7 @@
   handoff sim --policy NAME --duration S --command VX,VY,WZ ...   sim-in-the-loop run
   handoff demo                             the `make demo` run (out/demo/)
   handoff log report FILE.lcmlog [--out report.json]   recompute a run report from a log
+  handoff eval velocity|workspace|report|throughput ...   the paper's evaluation protocol
 """
 
 from __future__ import annotations
@@ -153,6 +154,10 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("log", metavar="FILE.lcmlog")
     report.add_argument("--out", default=None, help="write the JSON (and a .png plot) here instead of printing")
     report.add_argument("--runtime-config", default=str(DEFAULT_RUNTIME_CONFIG), help="for the topic names")
+    __import__("handoff_tools.motion.cli", fromlist=["cli"]).add_motion_parser(sub)  # handoff motion ...
+    sys.path.append(str(REPO_ROOT / "training"))  # handoff train / export (training/handoff_training/cli.py)
+    __import__("handoff_training.cli", fromlist=["cli"]).add_parsers(sub)
+    __import__("handoff_tools.eval.cli", fromlist=["cli"]).add_eval_parser(sub)  # handoff eval ...
     return parser
 
 
@@ -167,6 +172,12 @@ def main(argv: list[str] | None = None) -> int:
         return cmd_demo(args, argv)
     if args.subcommand == "log":
         return cmd_log_report(args)
+    if args.subcommand == "motion":
+        return args.motion_func(args)
+    if args.subcommand in ("train", "export"):
+        return args.func(args)
+    if args.subcommand == "eval":
+        return __import__("handoff_tools.eval.cli", fromlist=["cli"]).cmd_eval(args)
     return 2
 
 

@@ -68,3 +68,16 @@ def test_velocity_mae_and_yaw_frame():
     np.testing.assert_allclose(tw, [[0.5, 0.0, 0.2]], atol=1e-12)
     with pytest.raises(ValueError):
         metrics.velocity_mae(np.zeros(3), np.zeros(4))
+
+
+def test_velocity_mae_on_synthetic_data():
+    cmd = np.linspace(-1, 1, 20)
+    assert metrics.velocity_mae(cmd, cmd) == 0.0
+    assert metrics.velocity_mae(cmd, 0.9 * cmd) == pytest.approx(0.1 * np.mean(np.abs(cmd)))
+    with pytest.raises(ValueError):
+        metrics.velocity_mae(cmd, cmd[:-1])
+
+
+def test_yaw_frame_twist_rotates_world_velocity():
+    tw = metrics.yaw_frame_twist(np.array([[0.0, 1.0, 0.0]]), np.array([np.pi / 2]), np.array([0.3]))
+    np.testing.assert_allclose(tw, [[1.0, 0.0, 0.3]], atol=1e-12)

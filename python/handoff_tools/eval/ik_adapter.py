@@ -1,0 +1,209 @@
+"""Differential-IK arm head for baselines without pelvis-frame wrist targets (paper, app. D).
+
+mink QP over the full model:
+  * two `RelativeFrameTask`s, left/right_wrist_yaw_link rooted at the pelvis body,
+    position only (orientation cost 0), cost 10, Levenberg-Marquardt damping 1e-3;
+  * a `PostureTask` (cost 1e-4) toward the bent-elbow ready pose;
+  * every non-arm DoF (free base, legs, waist) hard-frozen: `DofFreezingTask` passed as an
+    equality constraint, so only the 14 arm joints move;
+  * joint limits from the MJCF (`ConfigurationLimit`);
+  * solver damping 0.1, up to 30 iterations per call, one call per policy step (50 Hz);
+  * `daqp`, falling back to `quadprog`; when both fail (infeasible QP) the call holds the
+    last arm target;
+  * warm start from the ready pose; the IK's arm configuration persists across calls (it
+    is not overwritten by the measured arms); the frozen waist/legs are refreshed from the
+    measured state every call (they move the arms' base in the pelvis frame);
+  * position only: each iteration the task target's rotation is set to the wrist's
+    current rotation, so the SE(3)-log error is the pure position error (see
+    `_retarget_orientation`);
+  * optional first-order low-pass on the output (`lowpass_tau_s`, ~0.2 s for the FALCON
+    pipeline; 0 = off, the default).
+
+Each iteration's joint step is scaled down to at most `max_step_rad` (0.1 rad): the full
+Gauss-Newton step toward a target 0.5 m away overshoots and can wander off (an addition
+the paper does not specify; set 0 to disable).
+
+Early exit inside a call: both wrist position errors below `pos_tol` (1 mm), the QP step
+below `step_tol`, or an iteration improving the worst wrist error by less than `stall_tol`
+(0.1 mm: stalled at the closest point it can reach of an unreachable target). Without it
+an unreachable target costs all 30 iterations on every call (~13 ms).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+ARM_JOINT_KEYS = ("shoulder", "elbow", "wrist")
+WRIST_FRAMES = ("left_wrist_yaw_link", "right_wrist_yaw_link")
+ROOT_FRAME = "pelvis"
+
+# Bent-elbow ready pose (rad); unlisted arm joints 0. Away from the straight-arm elbow
+# singularity and inside every limit.
+READY_POSE = {
+    "left_shoulder_pitch_joint": 0.2, "left_shoulder_roll_joint": 0.25, "left_elbow_joint": 1.0,
+    "right_shoulder_pitch_joint": 0.2, "right_shoulder_roll_joint": -0.25, "right_elbow_joint": 1.0,
+}
+
+
+@dataclass
+class IKConfig:
+    wrist_cost: float = 10.0
+    orientation_cost: float = 0.0
+    posture_cost: float = 1e-4
+    lm_damping: float = 1e-3
+    solver_damping: float = 0.1
+    max_iters: int = 30
+    rate_hz: float = 50.0
+    solver: str = "daqp"
+    fallback_solver: str = "quadprog"
+    pos_tol: float = 1e-3
+    step_tol: float = 1e-6
+    max_step_rad: float = 0.1     # per-iteration joint step clamp (Gauss-Newton steps overshoot far targets)
+    stall_tol: float = 1e-4       # stop when an iteration improves the worst wrist error < this (m)
+    lowpass_tau_s: float = 0.0
+    ready_pose: dict = field(default_factory=lambda: dict(READY_POSE))
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class DiffIKArms:
+    """Maps pelvis-frame wrist targets to arm joint targets (motor order)."""
+
+    def __init__(self, model, motor_joint_names, config: IKConfig | None = None):
+        import mink
+
+        self.mink = mink
+        self.cfg = cfg = config or IKConfig()
+        self.model = model
+        names = list(motor_joint_names)
+        self.arm_motor_indices = np.array([i for i, n in enumerate(names) if any(k in n for k in ARM_JOINT_KEYS)])
+        self.other_motor_indices = np.array([i for i in range(len(names)) if i not in set(self.arm_motor_indices)])
+        jid = [model.joint(n).id for n in names]
+        self.motor_qadr = np.array([model.jnt_qposadr[j] for j in jid])
+        self.arm_qadr = self.motor_qadr[self.arm_motor_indices]
+        self.other_qadr = self.motor_qadr[self.other_motor_indices]
+        arm_dofs = {int(model.jnt_dofadr[jid[i]]) for i in self.arm_motor_indices}
+        self.frozen_dofs = [d for d in range(model.nv) if d not in arm_dofs]
+        self.other_range = np.array([model.jnt_range[jid[i]] for i in self.other_motor_indices])
+        self.ready = np.array([cfg.ready_pose.get(names[i], 0.0) for i in self.arm_motor_indices])
+
+        self.configuration = mink.Configuration(model)
+        self.tasks = []
+        for frame in WRIST_FRAMES:
+            self.tasks.append(mink.RelativeFrameTask(frame_name=frame, frame_type="body", root_name=ROOT_FRAME,
+                                                     root_type="body", position_cost=cfg.wrist_cost,
+                                                     orientation_cost=cfg.orientation_cost,
+                                                     lm_damping=cfg.lm_damping))
+        self.posture = mink.PostureTask(model, cost=cfg.posture_cost)
+        self.freeze = mink.DofFreezingTask(model, dof_indices=self.frozen_dofs)
+        self.limits = [mink.ConfigurationLimit(model)]
+        self.dt = 1.0 / cfg.rate_hz
+        self.stats = {"calls": 0, "iterations": 0, "fallbacks": 0, "infeasible": 0}
+        self.targets = (np.zeros(3), np.zeros(3))
+        self.reset(None)
+
+    # ------------------------------------------------------------------ API
+    def reset(self, q_motor) -> None:
+        """Warm start: arms at the ready pose, the rest from `q_motor` (or qpos0)."""
+        q = self.model.qpos0.copy()
+        if q_motor is not None:
+            q[self.other_qadr] = self._clip_other(np.asarray(q_motor)[self.other_motor_indices])
+        q[self.arm_qadr] = self.ready
+        self.configuration.update(q)
+        posture_q = q.copy()
+        self.posture.set_target(posture_q)
+        self.output = self.ready.copy()
+        self.filtered = self.ready.copy()
+
+    def set_targets(self, left, right) -> None:
+        left, right = np.asarray(left, float).copy(), np.asarray(right, float).copy()
+        self.targets = (left, right)
+        for task, p in zip(self.tasks, self.targets):
+            task.set_target(self.mink.SE3.from_translation(p))
+
+    def errors(self) -> np.ndarray:
+        """Position error norms of the two wrists in the IK's own configuration."""
+        out = []
+        for frame, p in zip(WRIST_FRAMES, self.targets):
+            T = self.configuration.get_transform(frame, "body", ROOT_FRAME, "body")
+            out.append(float(np.linalg.norm(T.translation() - p)))
+        return np.array(out)
+
+    def step(self, q_motor=None) -> np.ndarray:
+        """One 50 Hz call: refresh the frozen DoFs, iterate, return the arm targets."""
+        import qpsolvers
+
+        mink, c, cfg = self.mink, self.configuration, self.cfg
+        self.stats["calls"] += 1
+        q = c.q.copy()
+        if q_motor is not None:
+            q[self.other_qadr] = self._clip_other(np.asarray(q_motor)[self.other_motor_indices])
+        c.update(q)
+        tasks = [*self.tasks, self.posture]
+        previous = np.inf
+        for _ in range(cfg.max_iters):
+            worst = float(np.max(self.errors()))
+            if worst < cfg.pos_tol or previous - worst < cfg.stall_tol:
+                break
+            previous = worst
+            self._retarget_orientation()
+            problem = mink.build_ik(c, tasks, self.dt, cfg.solver_damping, self.limits, [self.freeze])
+            result = qpsolvers.solve_problem(problem, solver=cfg.solver)
+            if not result.found and cfg.fallback_solver:
+                self.stats["fallbacks"] += 1
+                result = qpsolvers.solve_problem(problem, solver=cfg.fallback_solver)
+            if not result.found or result.x is None:
+                self.stats["infeasible"] += 1
+                c.update(q)            # hold the last target: undo this call's partial steps
+                break
+            self.stats["iterations"] += 1
+            dq = result.x
+            biggest = float(np.max(np.abs(dq)))
+            if cfg.max_step_rad > 0 and biggest > cfg.max_step_rad:
+                dq = dq * (cfg.max_step_rad / biggest)
+            c.integrate_inplace(dq / self.dt, self.dt)
+            if float(np.linalg.norm(dq)) < cfg.step_tol:
+                break
+        self.output = c.q[self.arm_qadr].copy()
+        if cfg.lowpass_tau_s > 0.0:
+            alpha = self.dt / (cfg.lowpass_tau_s + self.dt)
+            self.filtered += alpha * (self.output - self.filtered)
+        else:
+            self.filtered = self.output.copy()
+        return self.filtered.copy()
+
+    def _retarget_orientation(self) -> None:
+        """Position-only tracking: the target's rotation = the wrist's current rotation.
+
+        mink's frame error is the SE(3) log, whose translational part mixes in the
+        rotation error; with orientation cost 0 the (unweighted) rotation error still bends
+        the position error away from the straight difference and the QP converges to the
+        wrong point for far targets. Matching the rotation each iteration makes the error
+        exactly the position difference."""
+        SE3, SO3 = self.mink.SE3, self.mink.SO3
+        for task, frame, p in zip(self.tasks, WRIST_FRAMES, self.targets):
+            T = self.configuration.get_transform(frame, "body", ROOT_FRAME, "body")
+            task.set_target(SE3.from_rotation_and_translation(T.rotation(), p))
+
+    def frozen_q(self) -> np.ndarray:
+        """The IK configuration's non-arm coordinates (free joint included)."""
+        mask = np.ones(self.model.nq, bool)
+        mask[self.arm_qadr] = False
+        return self.configuration.q[mask].copy()
+
+    def _clip_other(self, q_other: np.ndarray) -> np.ndarray:
+        # A frozen joint outside its limit would make the limit inequality contradict the
+        # freeze equality; frozen joints never move, so clipping them is only kinematic.
+        lo, hi = self.other_range[:, 0], self.other_range[:, 1]
+        has = hi > lo
+        return np.where(has, np.clip(q_other, lo + 1e-6, hi - 1e-6), q_other)
+
+
+def ik_adapter_factory(config: IKConfig | None = None):
+    """For `Episode(..., adapter_factory=...)`: an IK head on the episode's model."""
+    def make(episode):
+        return DiffIKArms(episode.model, episode.robot.joint_names, config)
+    return make

@@ -1,0 +1,80 @@
+"""Worker processes for the protocols: one Episode per worker (spawn), trials as jobs.
+
+Each trial starts from `Episode.stand_up()` (fresh physics and controller), so a trial's
+result depends only on its inputs: the same for any worker count, order or resume point.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import sys
+import time
+from dataclasses import dataclass
+from typing import Callable, Iterable, Iterator
+
+_EPISODE = None
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """What a worker needs to build its Episode (picklable)."""
+    policy: str
+    adapter: str = "none"           # "none" | "ik"
+    ik_lowpass_tau_s: float = 0.0
+
+    def build(self):
+        from handoff_tools.eval.episode import Episode, EpisodeConfig
+        factory = None
+        if self.adapter == "ik":
+            from handoff_tools.eval.ik_adapter import IKConfig, ik_adapter_factory
+            factory = ik_adapter_factory(IKConfig(lowpass_tau_s=self.ik_lowpass_tau_s))
+        elif self.adapter != "none":
+            raise ValueError(f"unknown adapter '{self.adapter}' (none, ik)")
+        return Episode(EpisodeConfig(policy=self.policy), factory)
+
+
+def _init(spec: EpisodeSpec) -> None:
+    global _EPISODE
+    _EPISODE = spec.build()
+
+
+def _call(job):
+    fn, args = job
+    return fn(_EPISODE, *args)
+
+
+def default_workers() -> int:
+    return max(1, min(2, os.cpu_count() or 1))
+
+
+def run_jobs(spec: EpisodeSpec, fn: Callable, jobs: list, workers: int, label: str = "eval",
+             quiet: bool = False) -> Iterator:
+    """Yield fn(episode, *job) for every job (completion order), with progress + ETA on stderr.
+    `fn` must be a module-level function (picklable)."""
+    total = len(jobs)
+    start = time.monotonic()
+
+    def progress(done: int) -> None:
+        if quiet or total == 0:
+            return
+        elapsed = time.monotonic() - start
+        eta = elapsed / done * (total - done) if done else float("nan")
+        print(f"\r[{label}] {done}/{total}  elapsed {elapsed:6.1f} s  ETA {eta:6.1f} s", end="",
+              file=sys.stderr, flush=True)
+        if done == total:
+            print(file=sys.stderr, flush=True)
+
+    if total == 0:
+        return
+    if workers <= 1:
+        _init(spec)
+        for i, job in enumerate(jobs, 1):
+            yield _call((fn, job))
+            progress(i)
+        return
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(processes=min(workers, total), initializer=_init, initargs=(spec,)) as pool:
+        for i, result in enumerate(pool.imap_unordered(_call, [(fn, job) for job in jobs]), 1):
+            yield result
+            progress(i)
