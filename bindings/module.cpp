@@ -97,7 +97,8 @@ PYBIND11_MODULE(_runtime, m) {
       .def_readwrite("command_decay_s", &ControllerConfig::command_decay_s)
       .def_readwrite("stand_up_duration_s", &ControllerConfig::stand_up_duration_s)
       .def_readwrite("auto_policy_after_stand_up", &ControllerConfig::auto_policy_after_stand_up)
-      .def_readwrite("damping_kd_scale", &ControllerConfig::damping_kd_scale);
+      .def_readwrite("damping_kd_scale", &ControllerConfig::damping_kd_scale)
+      .def_readwrite("cop_filter", &ControllerConfig::cop_filter);
 
   py::class_<RobotState>(m, "RobotState")
       .def(py::init([](int num_joints) {
@@ -170,7 +171,8 @@ PYBIND11_MODULE(_runtime, m) {
       .def_readonly("obs_us", &TickTelemetry::obs_us)
       .def_readonly("policy_us", &TickTelemetry::policy_us)
       .def_readonly("tick_us", &TickTelemetry::tick_us)
-      .def_readonly("overruns", &TickTelemetry::overruns);
+      .def_readonly("overruns", &TickTelemetry::overruns)
+      .def_readonly("cop", &TickTelemetry::cop);
 
   py::class_<CommandStats>(m, "CommandStats")
       .def_readonly("accepted", &CommandStats::accepted)

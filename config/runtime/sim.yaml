@@ -13,6 +13,14 @@ controller:
     max_tilt_rad: 1.0
     joint_velocity_factor: 1.5
     state_timeout_s: 0.05
+  # Deploy-time CoP filter (paper C.1): projects the policy's target change so the
+  # static CoM stays delta inside the support box; only in double support and
+  # quasi-static (see runtime/filter/cop_filter.hpp for the gate).
+  cop_filter:
+    enabled: true
+    delta: 0.02
+    h_tgt: 0.02
+    max_correction: 0.05
 
 transport:
   kind: lcm

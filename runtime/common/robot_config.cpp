@@ -2,6 +2,7 @@
 
 #include <set>
 
+#include "common/policy_contract.hpp"
 #include "common/yaml_fields.hpp"
 
 namespace handoff {
@@ -124,6 +125,12 @@ RobotConfig RobotConfig::load(const std::string& yaml_path) {
     config.payload.push_back(std::move(mass));
   }
   return config;
+}
+
+std::string resolve_model_path(const std::string& mjcf_ref) {
+  static const std::string kPrefix = "mjlab:";
+  if (mjcf_ref.rfind(kPrefix, 0) == 0) return site_packages_dir() + "/mjlab/" + mjcf_ref.substr(kPrefix.size());
+  return mjcf_ref;
 }
 
 }  // namespace handoff

@@ -52,4 +52,8 @@ struct RobotConfig {
   static RobotConfig load(const std::string& yaml_path);  // throws ConfigError
 };
 
+// Resolves RobotConfig::mjcf: "mjlab:<path>" inside the installed mjlab package
+// (site_packages_dir()), anything else as a file path.
+std::string resolve_model_path(const std::string& mjcf_ref);
+
 }  // namespace handoff

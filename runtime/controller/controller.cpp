@@ -7,6 +7,7 @@
 
 #include "action/action_processor.hpp"
 #include "command/command_gate.hpp"
+#include "filter/cop_filter.hpp"
 #include "observation/observation_builder.hpp"
 #include "policy/policy_runner.hpp"
 #include "safety/safety_state_machine.hpp"
@@ -33,6 +34,7 @@ struct Controller::Impl {
   ActionProcessor action;
   JointTracker tracker;
   SafetyStateMachine safety;
+  CopFilter cop_filter;            // configured only when enabled
 
   int decimation = 1;
   int64_t ticks_in_policy = 0;    // tracker ticks since POLICY was entered
@@ -77,6 +79,10 @@ struct Controller::Impl {
     if (!action.process(raw, last_action.data(), motor_targets.data())) {
       safety.fault("non-finite action", time_ns, tick);
       return false;
+    }
+    if (cop_filter.configured()) {
+      telemetry.cop = cop_filter.apply(state.q.data(), state.dq.data(), state.imu.quat_wxyz, state.imu.gyro,
+                                       motor_targets.data());
     }
     tracker.set_targets(motor_targets.data());
     telemetry.policy_ran = true;
@@ -138,6 +144,16 @@ void Controller::configure(const RobotConfig& robot, const PolicyContract& contr
   next->action.configure(robot, contract);
   next->tracker.configure(robot, contract, config.stand_up_duration_s, config.damping_kd_scale);
   next->safety.configure(robot, config.safety);
+  if (config.cop_filter.enabled) {
+    CopFilterConfig cop = config.cop_filter;
+    cop.control_dt = contract.control_period_s;
+    std::vector<double> lower, upper;
+    for (const JointSpec& j : robot.joints) {
+      lower.push_back(j.soft_pos_limit[0]);
+      upper.push_back(j.soft_pos_limit[1]);
+    }
+    next->cop_filter.configure(resolve_model_path(robot.mjcf), robot.joint_names(), cop, lower, upper);
+  }
 
   const int n = robot.num_joints();
   next->last_action.assign(contract.num_actions(), 0.0);

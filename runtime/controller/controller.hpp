@@ -15,6 +15,7 @@
 #include "common/policy_contract.hpp"
 #include "common/robot_config.hpp"
 #include "common/types.hpp"
+#include "filter/cop_filter.hpp"
 
 namespace handoff {
 
@@ -32,6 +33,9 @@ struct ControllerConfig {
   bool auto_policy_after_stand_up = true;
   double damping_kd_scale = 1.0;        // DAMP/PASSIVE: kp = 0, kd = scale * config kd
   SafetyThresholds safety;
+  // Deploy-time CoP filter between action processing and the tracker (paper C.1);
+  // the `cop_filter:` section, off unless `enabled: true`.
+  CopFilterConfig cop_filter = [] { CopFilterConfig c; c.enabled = false; return c; }();
 
   static ControllerConfig load(const std::string& yaml_path);  // the `controller:` section
 };
@@ -57,6 +61,7 @@ struct TickTelemetry {
   std::vector<double> action;          // raw policy output (policy order)
   std::vector<double> joint_target;    // motor order
   std::vector<float> observation;      // last policy input
+  CopFilterResult cop;                 // the CoP filter's last policy-tick verdict
   double obs_us = 0.0, policy_us = 0.0, tick_us = 0.0;
   int64_t overruns = 0;
 };

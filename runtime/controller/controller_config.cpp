@@ -33,7 +33,7 @@ ControllerConfig ControllerConfig::load(const std::string& yaml_path) {
   const std::string path = "controller";
   reject_unknown_keys(node,
                       {"tracker_rate_hz", "command_timeout_s", "command_decay_s", "stand_up_duration_s",
-                       "auto_policy_after_stand_up", "damping_kd_scale", "safety"},
+                       "auto_policy_after_stand_up", "damping_kd_scale", "safety", "cop_filter"},
                       path, file);
 
   ControllerConfig config;
@@ -54,6 +54,28 @@ ControllerConfig ControllerConfig::load(const std::string& yaml_path) {
     read_optional(safety, "max_tilt_rad", safety_path, file, &config.safety.max_tilt_rad);
     read_optional(safety, "joint_velocity_factor", safety_path, file, &config.safety.joint_velocity_factor);
     read_optional(safety, "state_timeout_s", safety_path, file, &config.safety.state_timeout_s);
+  }
+
+  if (node["cop_filter"].IsDefined()) {
+    YAML::Node cop = node["cop_filter"];
+    const std::string cop_path = join(path, "cop_filter");
+    if (!cop.IsMap()) fail(file, cop_path, "expected a mapping");
+    reject_unknown_keys(cop,
+                        {"enabled", "delta", "h_tgt", "max_correction", "max_foot_tilt", "max_foot_dz", "max_gyro",
+                         "max_com_speed", "max_com_height"},
+                        cop_path, file);
+    CopFilterConfig& c = config.cop_filter;
+    if (cop["enabled"].IsDefined()) c.enabled = as_bool(cop["enabled"], join(cop_path, "enabled"), file);
+    read_optional(cop, "delta", cop_path, file, &c.delta);
+    read_optional(cop, "h_tgt", cop_path, file, &c.h_tgt);
+    read_optional(cop, "max_correction", cop_path, file, &c.max_correction);
+    read_optional(cop, "max_foot_tilt", cop_path, file, &c.max_foot_tilt);
+    read_optional(cop, "max_foot_dz", cop_path, file, &c.max_foot_dz);
+    read_optional(cop, "max_gyro", cop_path, file, &c.max_gyro);
+    read_optional(cop, "max_com_speed", cop_path, file, &c.max_com_speed);
+    read_optional(cop, "max_com_height", cop_path, file, &c.max_com_height);
+    if (c.delta < 0.0) fail(file, join(cop_path, "delta"), "must be >= 0");
+    if (c.max_correction < 0.0) fail(file, join(cop_path, "max_correction"), "must be >= 0");
   }
 
   if (config.tracker_rate_hz <= 0.0) fail(file, "controller.tracker_rate_hz", "must be > 0");

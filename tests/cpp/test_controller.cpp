@@ -1,4 +1,7 @@
 #include <cmath>
+#include <iterator>
+#include <set>
+#include <string>
 
 #include "test_support.hpp"
 
@@ -188,6 +191,53 @@ TEST_F(ControllerTest, MismatchingContractIsRefused) {
   ControllerConfig odd_rate = config;
   odd_rate.tracker_rate_hz = 333.0;
   EXPECT_THROW(controller.configure(robot, contract, odd_rate), ContractError);
+}
+
+}  // namespace
+}  // namespace handoff
+
+namespace handoff {
+namespace {
+
+// The CoP filter sits between action processing and the tracker: with it off the
+// targets are the action processor's, with it on every policy tick reports a gate
+// verdict and only the 7 subspace joints may differ from the unfiltered targets.
+TEST_F(ControllerTest, CopFilterRunsBetweenActionAndTracker) {
+  config.cop_filter.enabled = false;
+  start_and_reach_policy();
+  EXPECT_EQ(controller.telemetry().cop.gate, CopGate::kDisabled);
+  std::vector<double> unfiltered;
+  for (int i = 0; i < 10; ++i) tick();
+  unfiltered = controller.telemetry().joint_target;
+
+  Controller filtered;
+  config.cop_filter.enabled = true;
+  config.cop_filter.h_tgt = 0.5;  // unreachable margin: every active tick must correct
+  filtered.configure(robot, contract, config);
+  int64_t t = 1'000'000'000;
+  RobotState s = test::standing_state(robot);
+  auto step = [&] {
+    t += kPeriodNs;
+    s.time_ns = t;
+    ++s.tick;
+    return filtered.update(t, kPeriodNs, s);
+  };
+  filtered.activate(t);
+  step();
+  filtered.request(OperatorRequest::kStart, t);
+  for (int i = 0; i < 200 && filtered.mode() != SafetyMode::kPolicy; ++i) step();
+  ASSERT_EQ(filtered.mode(), SafetyMode::kPolicy);
+  for (int i = 0; i < 10; ++i) step();
+  const TickTelemetry& tel = filtered.telemetry();
+  EXPECT_EQ(tel.cop.gate, CopGate::kActive);  // standing still on level feet
+  EXPECT_TRUE(tel.cop.corrected);
+  EXPECT_GE(tel.cop.h_pred, tel.cop.h_pred_raw);
+  std::set<std::string> subspace(std::begin(CopFilter::kSubspaceJoints), std::end(CopFilter::kSubspaceJoints));
+  for (int j = 0; j < robot.num_joints(); ++j) {
+    if (!subspace.count(robot.joints[j].name)) {
+      EXPECT_DOUBLE_EQ(tel.joint_target[j], unfiltered[j]) << robot.joints[j].name;
+    }
+  }
 }
 
 }  // namespace

@@ -225,6 +225,11 @@ void to_message(const TickTelemetry& telemetry, const CommandStats& stats, hando
   msg->policy_us = telemetry.policy_us;
   msg->tick_us = telemetry.tick_us;
   msg->overruns = telemetry.overruns;
+  msg->cop_gate = static_cast<int8_t>(telemetry.cop.gate);
+  msg->cop_corrected = telemetry.cop.corrected;
+  msg->cop_h = telemetry.cop.h;
+  msg->cop_h_pred_raw = telemetry.cop.h_pred_raw;
+  msg->cop_h_pred = telemetry.cop.h_pred;
   msg->commands_rejected = stats.rejected;
   msg->commands_clamped = stats.clamped;
 }
@@ -247,6 +252,11 @@ DecodeError from_message(const handoff_lcm::tick_telemetry_t& msg, TickTelemetry
   telemetry->policy_us = msg.policy_us;
   telemetry->tick_us = msg.tick_us;
   telemetry->overruns = msg.overruns;
+  telemetry->cop.gate = static_cast<CopGate>(msg.cop_gate);
+  telemetry->cop.corrected = msg.cop_corrected;
+  telemetry->cop.h = msg.cop_h;
+  telemetry->cop.h_pred_raw = msg.cop_h_pred_raw;
+  telemetry->cop.h_pred = msg.cop_h_pred;
   if (stats != nullptr) {
     stats->rejected = msg.commands_rejected;
     stats->clamped = msg.commands_clamped;

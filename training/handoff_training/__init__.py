@@ -1,0 +1,1 @@
+"""HANDOFF training stack (mjlab + rsl-rl): teachers, the MoE student, context-gated distillation."""

@@ -1,0 +1,106 @@
+"""`handoff export RUN_OR_CHECKPOINT -o policy.onnx`: the student's action mean as ONNX, with
+the full runtime contract (config/policies/handoff_student.template.yaml, filled in) in the
+metadata key `handoff_contract`; a torch-vs-onnxruntime parity check and the contract
+validation against the robot config are part of every export."""
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import numpy as np
+import torch
+import yaml
+
+from handoff_training.models.student import ActorMean, StudentActor, StudentCfg
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+TEMPLATE = REPO_ROOT / "config" / "policies" / "handoff_student.template.yaml"
+ROBOT_YAML = REPO_ROOT / "config" / "robots" / "g1_29dof.yaml"
+PARITY_TOL = 1e-5
+METADATA_KEY = "handoff_contract"
+
+
+class ExportError(RuntimeError):
+    pass
+
+
+def find_checkpoint(run_or_checkpoint: str | Path) -> Path:
+    """A .pt file, or the newest model_<iter>.pt in a run folder."""
+    path = Path(run_or_checkpoint)
+    if path.is_file():
+        return path
+    if path.is_dir():
+        ckpts = sorted(path.glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[-1]))
+        if ckpts:
+            return ckpts[-1]
+    raise ExportError(f"{path}: not a checkpoint and no model_*.pt inside")
+
+
+def load_actor(checkpoint: str | Path) -> tuple[StudentActor, dict]:
+    data = torch.load(str(checkpoint), map_location="cpu", weights_only=False)
+    cfg_dict = dict(data.get("student_cfg", {}))
+    for key in ("backbone", "expert_hidden", "gate_hidden"):
+        if key in cfg_dict:
+            cfg_dict[key] = tuple(cfg_dict[key])
+    actor = StudentActor(StudentCfg(**cfg_dict))
+    actor.load_state_dict(data["actor"])
+    return actor.eval(), data
+
+
+def student_contract(name: str = "handoff-student", template: Path = TEMPLATE) -> dict:
+    contract = copy.deepcopy(yaml.safe_load(template.read_text()))
+    contract["name"] = name
+    contract["onnx"]["file"] = None    # the contract travels inside the ONNX: it describes that file
+    return contract
+
+
+def export_actor(actor: StudentActor, out: str | Path, name: str = "handoff-student",
+                 robot_yaml: Path = ROBOT_YAML, seed: int = 0) -> dict:
+    """Write the ONNX, attach the contract, check parity and the contract. Returns a report dict."""
+    import onnx
+    import onnxruntime as ort
+
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    contract = student_contract(name)
+    obs_dim = contract["onnx"]["input"]["shape"][1]
+    if obs_dim != actor.cfg.obs_dim:
+        raise ExportError(f"student obs dim {actor.cfg.obs_dim} != contract input {obs_dim}")
+    module = ActorMean(copy.deepcopy(actor).cpu().eval())
+    torch.onnx.export(module, (torch.zeros(1, obs_dim),), str(out), input_names=["obs"], output_names=["actions"],
+                      opset_version=17, dynamo=False)
+    model = onnx.load(str(out))
+    entry = model.metadata_props.add()
+    entry.key, entry.value = METADATA_KEY, yaml.safe_dump(contract, sort_keys=False)
+    onnx.save(model, str(out))
+
+    # Parity: torch vs onnxruntime on random contract-shaped inputs.
+    gen = torch.Generator().manual_seed(seed)
+    session = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
+    worst = 0.0
+    with torch.no_grad():
+        for _ in range(8):
+            x = torch.randn(1, obs_dim, generator=gen)
+            ref = module(x).numpy()
+            got = session.run(["actions"], {"obs": x.numpy()})[0]
+            worst = max(worst, float(np.max(np.abs(ref - got))))
+    if worst > PARITY_TOL:
+        raise ExportError(f"{out}: torch vs onnxruntime max |diff| {worst:.3g} > {PARITY_TOL:g}")
+
+    from handoff_tools.policy.contract import load_contract
+    from handoff_tools.robot.config import load_robot
+
+    loaded = load_contract(out)
+    loaded.validate_against(load_robot(robot_yaml))
+    loaded.validate_onnx_graph()
+    return {"onnx": str(out), "parity_max_abs_diff": worst, "contract": loaded.name,
+            "obs_dim": loaded.input_dim, "num_actions": loaded.num_actions}
+
+
+def export_checkpoint(run_or_checkpoint: str | Path, out: str | Path) -> dict:
+    ckpt = find_checkpoint(run_or_checkpoint)
+    actor, data = load_actor(ckpt)
+    report = export_actor(actor, out)
+    report["checkpoint"] = str(ckpt)
+    report["iteration"] = data.get("iter")
+    return report

@@ -1,0 +1,38 @@
+"""PPO defaults of appendix C.5 and the per-run training config."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class PpoCfg:
+    num_envs: int = 4096
+    num_steps_per_env: int = 24
+    num_learning_epochs: int = 5
+    num_mini_batches: int = 4
+    learning_rate: float = 1e-3
+    schedule: str = "adaptive"
+    desired_kl: float = 0.01
+    clip_param: float = 0.2
+    use_clipped_value_loss: bool = True
+    value_loss_coef: float = 1.0
+    entropy_coef: float = 0.005
+    gamma: float = 0.99
+    lam: float = 0.95
+    max_grad_norm: float = 1.0
+
+
+@dataclass(frozen=True)
+class TrainCfg:
+    task: str = "student"
+    distill: str = "walker"            # walker | handoff (3 teachers; needs all of them)
+    max_iterations: int = 30_000
+    save_interval: int = 50
+    seed: int = 42
+    teacher_std: float = 0.5
+    kl_anneal_updates: int = 60_000
+    ppo: PpoCfg = field(default_factory=PpoCfg)
+
+
+SMOKE = dict(max_iterations=3, save_interval=1)
+SMOKE_PPO = dict(num_envs=16, num_steps_per_env=8, num_mini_batches=2, num_learning_epochs=2)

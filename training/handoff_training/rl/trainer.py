@@ -1,0 +1,272 @@
+"""PPO + context-gated KL distillation for the student on an mjlab env.
+
+rsl-rl's PPO stores no teacher outputs or routing context, so this loop keeps rsl-rl's
+algorithm (clipped surrogate, clipped value loss, entropy, adaptive-KL learning rate,
+GAE with time-out bootstrapping, per-step normaliser updates) and adds the distillation
+objective (handoff_training.distill) to every mini-batch loss.
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import torch
+
+from handoff_training.distill.loss import DistillationLoss, handoff_distillation_cfg, walker_distillation_cfg
+from handoff_training.models.student import Critic, StudentActor, StudentCfg
+from handoff_training.rl.config import TrainCfg
+
+
+def _make_env(cfg: TrainCfg, device: str):
+    os.environ.setdefault("WANDB_MODE", "disabled")
+    from mjlab.envs import ManagerBasedRlEnv
+    from mjlab.rl import RslRlVecEnvWrapper
+
+    from handoff_training.tasks.student_env import student_env_cfg
+
+    if cfg.task != "student":
+        raise SystemExit(f"task '{cfg.task}' is not implemented yet (available: student)")
+    env_cfg = student_env_cfg(cfg.ppo.num_envs)
+    env_cfg.seed = cfg.seed
+    return RslRlVecEnvWrapper(ManagerBasedRlEnv(cfg=env_cfg, device=device))
+
+
+class Trainer:
+    def __init__(self, cfg: TrainCfg, out: str | Path, device: str = "cpu", resume: bool = False) -> None:
+        from torch.utils.tensorboard import SummaryWriter
+
+        from handoff_training.tasks.student_env import JOINT_NAMES, proprio
+        from handoff_training.teachers.onnx_teacher import OnnxTeacher, OnnxTeacherCfg
+
+        torch.manual_seed(cfg.seed)
+        self.cfg, self.device, self.out = cfg, device, Path(out)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.env = _make_env(cfg, device)
+        self.proprio = proprio
+        base = self.env.unwrapped
+        obs = self.env.get_observations()
+        self.actor = StudentActor(StudentCfg()).to(device)
+        assert obs["actor"].shape[1] == self.actor.cfg.obs_dim, obs["actor"].shape
+        self.critic = Critic(obs["critic"].shape[1]).to(device)
+        self.opt = torch.optim.Adam(list(self.actor.parameters()) + list(self.critic.parameters()),
+                                    lr=cfg.ppo.learning_rate)
+        self.lr = cfg.ppo.learning_rate
+        dcfg = {"walker": walker_distillation_cfg, "handoff": handoff_distillation_cfg}[cfg.distill](
+            cfg.kl_anneal_updates)
+        self.distill = DistillationLoss(dcfg)
+        term = base.action_manager.get_term("joint_pos")
+        scale = torch.as_tensor(term._scale, dtype=torch.float32).reshape(-1)
+        scale = scale.expand(len(JOINT_NAMES)) if scale.numel() == 1 else scale
+        offset = torch.as_tensor(term._offset, dtype=torch.float32)
+        offset = offset[0] if offset.dim() > 1 else offset.expand(len(JOINT_NAMES))
+        self.teachers = {}
+        for tc in dcfg.teachers:
+            if tc.name == "loco":
+                self.teachers["loco"] = OnnxTeacher(OnnxTeacherCfg(std=cfg.teacher_std), base.num_envs,
+                                                    scale.cpu(), offset.cpu(), JOINT_NAMES, device)
+            else:
+                raise SystemExit(f"teacher '{tc.name}' has no checkpoint yet: train it first (issue 6)")
+        self.iteration = 0
+        if resume:
+            self._resume()
+        self.writer = SummaryWriter(str(self.out / "tb"))
+        (self.out / "train_cfg.json").write_text(json.dumps(asdict(cfg), indent=1))
+
+    # -------------------------------------------------------------- checkpoints
+    def save(self) -> Path:
+        path = self.out / f"model_{self.iteration}.pt"
+        torch.save({"actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
+                    "optimizer": self.opt.state_dict(), "iter": self.iteration, "lr": self.lr,
+                    "student_cfg": asdict(self.actor.cfg), "train_cfg": asdict(self.cfg)}, path)
+        return path
+
+    def _resume(self) -> None:
+        from handoff_training.export import find_checkpoint
+        try:
+            ckpt = find_checkpoint(self.out)
+        except Exception:
+            return
+        data = torch.load(ckpt, map_location=self.device, weights_only=False)
+        self.actor.load_state_dict(data["actor"])
+        self.critic.load_state_dict(data["critic"])
+        self.opt.load_state_dict(data["optimizer"])
+        self.iteration, self.lr = data["iter"], data.get("lr", self.lr)
+        print(f"[train] resumed from {ckpt} (iteration {self.iteration})", flush=True)
+
+    # -------------------------------------------------------------- rollout
+    def _context(self):
+        cmd = self.env.unwrapped.command_manager.get_term("handoff")
+        return cmd.command.clone(), cmd.recover.clone()
+
+    def _teacher_outputs(self):
+        if not self.teachers:
+            return {}
+        p = self.proprio(self.env.unwrapped)
+        command = self.env.unwrapped.command_manager.get_command("handoff")
+        return {name: t(p, command) for name, t in self.teachers.items()}
+
+    def rollout(self, obs):
+        T, ppo = self.cfg.ppo.num_steps_per_env, self.cfg.ppo
+        buf: dict[str, list] = {k: [] for k in ("a_obs", "c_obs", "act", "logp", "val", "mu", "rew", "done",
+                                                "cmd", "rec")}
+        teach: dict[str, list] = {k: [] for k in self.teachers}
+        t_std = {}
+        for _ in range(T):
+            with torch.no_grad():
+                a_obs, c_obs = obs["actor"].to(self.device), obs["critic"].to(self.device)
+                self.actor.update_normalization(a_obs)
+                self.critic.update_normalization(c_obs)
+                mu = self.actor(a_obs)
+                std = self.actor.std.expand_as(mu)
+                dist = torch.distributions.Normal(mu, std)
+                act = dist.sample()
+                val = self.critic(c_obs)
+                cmd, rec = self._context()
+                for name, (m, s) in self._teacher_outputs().items():
+                    teach[name].append(m)
+                    t_std[name] = s
+            obs, rew, done, extras = self.env.step(act)
+            rew, done = rew.to(self.device), done.to(self.device)
+            if "time_outs" in extras:
+                rew = rew + ppo.gamma * val * extras["time_outs"].to(self.device).float()
+            for t in self.teachers.values():
+                t.reset(done)
+            self._track_episodes(rew, done, extras)
+            for k, v in zip(buf, (a_obs, c_obs, act, dist.log_prob(act).sum(-1), val, mu, rew, done.float(),
+                                  cmd, rec)):
+                buf[k].append(v)
+        with torch.no_grad():
+            last_val = self.critic(obs["critic"].to(self.device))
+        data = {k: torch.stack(v) for k, v in buf.items()}
+        data["teachers"] = {k: (torch.stack(v), t_std[k]) for k, v in teach.items()}
+        self._rollout_std = self.actor.std.detach().clone()
+        # GAE
+        adv = torch.zeros_like(data["rew"])
+        gae = torch.zeros_like(last_val)
+        for t in reversed(range(T)):
+            nxt = last_val if t == T - 1 else data["val"][t + 1]
+            not_done = 1.0 - data["done"][t]
+            delta = data["rew"][t] + not_done * ppo.gamma * nxt - data["val"][t]
+            gae = delta + not_done * ppo.gamma * ppo.lam * gae
+            adv[t] = gae
+        data["ret"] = adv + data["val"]
+        data["adv"] = (adv - adv.mean()) / (adv.std() + 1e-8)
+        return obs, data
+
+    def _track_episodes(self, rew, done, extras) -> None:
+        self._ep_ret = getattr(self, "_ep_ret", torch.zeros_like(rew)) + rew
+        self._ep_len = getattr(self, "_ep_len", torch.zeros_like(rew)) + 1
+        ids = done.bool()
+        if ids.any():
+            self._finished = getattr(self, "_finished", [])
+            self._finished += list(zip(self._ep_ret[ids].tolist(), self._ep_len[ids].tolist()))
+            self._ep_ret[ids] = 0
+            self._ep_len[ids] = 0
+        log = extras.get("log", {})
+        self._env_log = {k: float(v) for k, v in log.items() if isinstance(v, (int, float)) or
+                         (torch.is_tensor(v) and v.numel() == 1)}
+
+    # -------------------------------------------------------------- update
+    def update(self, data) -> dict[str, float]:
+        ppo = self.cfg.ppo
+        flat = {k: v.flatten(0, 1) for k, v in data.items() if k != "teachers"}
+        teachers = {k: (m.flatten(0, 1), s) for k, (m, s) in data["teachers"].items()}
+        n = flat["act"].shape[0]
+        mb = n // ppo.num_mini_batches
+        sums: dict[str, float] = {}
+        count = 0
+        for _ in range(ppo.num_learning_epochs):
+            perm = torch.randperm(n, device=self.device)
+            for i in range(ppo.num_mini_batches):
+                idx = perm[i * mb:(i + 1) * mb]
+                mu, gate, _ = self.actor.forward_all(flat["a_obs"][idx])
+                std = self.actor.std.expand_as(mu)
+                dist = torch.distributions.Normal(mu, std)
+                logp = dist.log_prob(flat["act"][idx]).sum(-1)
+                entropy = dist.entropy().sum(-1).mean()
+                with torch.no_grad():   # adaptive LR on KL(old || new), as rsl-rl
+                    old_std = self._rollout_std   # the shared std the rollout sampled with
+                    kl = (torch.log(std / old_std) + (old_std.square() + (flat["mu"][idx] - mu).square())
+                          / (2 * std.square()) - 0.5).sum(-1).mean()
+                    if ppo.schedule == "adaptive":
+                        if kl > ppo.desired_kl * 2:
+                            self.lr = max(1e-5, self.lr / 1.5)
+                        elif 0 < kl < ppo.desired_kl / 2:
+                            self.lr = min(1e-2, self.lr * 1.5)
+                        for g in self.opt.param_groups:
+                            g["lr"] = self.lr
+                ratio = torch.exp(logp - flat["logp"][idx])
+                adv = flat["adv"][idx]
+                surrogate = torch.max(-adv * ratio, -adv * ratio.clamp(1 - ppo.clip_param, 1 + ppo.clip_param)).mean()
+                value = self.critic(flat["c_obs"][idx])
+                ret, old_v = flat["ret"][idx], flat["val"][idx]
+                if ppo.use_clipped_value_loss:
+                    v_clip = old_v + (value - old_v).clamp(-ppo.clip_param, ppo.clip_param)
+                    value_loss = torch.max((value - ret).square(), (v_clip - ret).square()).mean()
+                else:
+                    value_loss = (value - ret).square().mean()
+                t_mb = {k: (m[idx], s) for k, (m, s) in teachers.items()}
+                ctx = {"command": flat["cmd"][idx], "recover": flat["rec"][idx]}
+                distill, dlogs = self.distill(mu, self.actor.std, t_mb, ctx, gate, self.iteration)
+                loss = surrogate + ppo.value_loss_coef * value_loss - ppo.entropy_coef * entropy + distill
+                self.opt.zero_grad()
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(self.actor.parameters(), ppo.max_grad_norm)
+                torch.nn.utils.clip_grad_norm_(self.critic.parameters(), ppo.max_grad_norm)
+                self.opt.step()
+                logs = {"surrogate": surrogate.item(), "value": value_loss.item(), "entropy": entropy.item(),
+                        "distill": distill.item(), "approx_kl": float(kl), **dlogs}
+                for j, e in enumerate(self.distill.cfg.experts):
+                    logs[f"gate_{e}"] = float(gate[:, j].mean())
+                for k, v in logs.items():
+                    sums[k] = sums.get(k, 0.0) + v
+                count += 1
+        out = {k: v / count for k, v in sums.items()}
+        out["lr"] = self.lr
+        out["std_mean"] = float(self.actor.std.mean())
+        return out
+
+    # -------------------------------------------------------------- main loop
+    def learn(self, num_iterations: int | None = None) -> dict:
+        total = num_iterations if num_iterations is not None else self.cfg.max_iterations
+        end = self.iteration + total if num_iterations is not None else total
+        obs = self.env.get_observations()
+        steps_per_iter = self.cfg.ppo.num_steps_per_env * self.env.num_envs
+        t_start = time.perf_counter()
+        done_iters = 0
+        summary = {}
+        while self.iteration < end:
+            t0 = time.perf_counter()
+            self.actor.eval()
+            obs, data = self.rollout(obs)
+            t1 = time.perf_counter()
+            self.actor.train()
+            logs = self.update(data)
+            t2 = time.perf_counter()
+            self.iteration += 1
+            done_iters += 1
+            finished = getattr(self, "_finished", [])
+            if finished:
+                logs["episode_return"] = sum(r for r, _ in finished) / len(finished)
+                logs["episode_length"] = sum(n for _, n in finished) / len(finished)
+                self._finished = []
+            logs["reward_per_step"] = float(data["rew"].mean())
+            logs["env_steps_per_s"] = steps_per_iter / (t1 - t0)
+            logs["collect_s"], logs["learn_s"] = t1 - t0, t2 - t1
+            for k, v in {**logs, **{f"env/{k}": v for k, v in getattr(self, "_env_log", {}).items()}}.items():
+                self.writer.add_scalar(k, v, self.iteration)
+            elapsed = time.perf_counter() - t_start
+            eta = elapsed / done_iters * (end - self.iteration)
+            print(f"[train] it {self.iteration}/{end}  {logs['env_steps_per_s']:.0f} env-steps/s "
+                  f"(collect {t1 - t0:.1f}s learn {t2 - t1:.1f}s)  reward/step {logs['reward_per_step']:.3f}  "
+                  f"kl_body {logs.get('kl_body', float('nan')):.3f}  lr {self.lr:.2e}  "
+                  f"elapsed {elapsed:.0f}s ETA {eta:.0f}s", flush=True)
+            if self.iteration % self.cfg.save_interval == 0 or self.iteration == end:
+                self.save()
+            summary = logs
+        self.writer.flush()
+        (self.out / "summary.json").write_text(json.dumps({"iteration": self.iteration, **summary}, indent=1))
+        return summary
