@@ -52,10 +52,10 @@ OperatorRequest parse_request(const std::string& text) {
 PYBIND11_MODULE(_runtime, m) {
   m.doc() = "handoff C++ runtime: robot config, policy contract, observation builder and controller";
 
-  py::register_exception<ContractError>(m, "ContractError");
-  // ContractError derives from ConfigError in C++; registration order keeps the most
-  // specific one matched first.
-  py::register_exception<ConfigError>(m, "ConfigError");
+  // pybind11 tries translators newest first, so the base goes first and the Python
+  // ContractError subclasses ConfigError, as in C++.
+  auto config_error = py::register_exception<ConfigError>(m, "ConfigError");
+  py::register_exception<ContractError>(m, "ContractError", config_error.ptr());
 
   py::enum_<SafetyMode>(m, "SafetyMode")
       .value("PASSIVE", SafetyMode::kPassive)

@@ -59,6 +59,17 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(Threads REQUIRED)
 
+# --- Cyclone DDS (Debian cyclonedds-dev 0.10.2, the robot SDK's major version) for the
+# unitree_hg link; optional so the rest builds without it (runtime/transport/dds is skipped).
+find_package(CycloneDDS CONFIG QUIET)
+if(CycloneDDS_FOUND)
+  set(HANDOFF_WITH_DDS ON)
+  message(STATUS "handoff: Cyclone DDS ${CycloneDDS_VERSION} (DDS transport on)")
+else()
+  set(HANDOFF_WITH_DDS OFF)
+  message(STATUS "handoff: Cyclone DDS not found (apt install cyclonedds-dev): DDS transport off")
+endif()
+
 # --- pybind11 from the venv (and the venv's Python for the module)
 set(Python3_EXECUTABLE "${HANDOFF_PYTHON}")
 execute_process(COMMAND "${HANDOFF_PYTHON}" -m pybind11 --cmakedir

@@ -64,6 +64,7 @@ gait:
 observation:
   history_length: 11
   history_layout: frame_major
+  history_fill: first_frame  # mjlab starts every history slot at the first frame
   terms:
     - {name: joint_pos_rel, dim: 29, scale: 1.0}
     - {name: joint_vel, dim: 29, scale: 0.05}

@@ -64,6 +64,7 @@ gait:
 observation:
   history_length: 1
   history_layout: term_major
+  history_fill: zeros        # holosoma pads a short history with zeros
   terms:
     - {name: last_action, dim: 29, scale: 1.0}          # holosoma: actions
     - {name: base_ang_vel, dim: 3, scale: 0.25}         # holosoma: base_ang_vel

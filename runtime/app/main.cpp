@@ -1,6 +1,9 @@
 // handoff-runtime: the deployed controller process. Reads robot states from the robot
-// link (the sim bridge or the robot adapter) over LCM, runs the Controller at the
-// tracker rate and publishes joint commands, telemetry and safety events.
+// link, runs the Controller at the tracker rate and publishes joint commands,
+// telemetry and safety events. The robot link is LCM (transport.kind: lcm, the sim
+// bridge's own messages) or the robot's unitree_hg DDS (transport.kind: dds: the G1,
+// or handoff-sim-bridge --transport dds); LCM is always the planner, operator and
+// telemetry link.
 //
 //   handoff-runtime --config config/runtime/sim.yaml [--policy PATH] [--robot PATH]
 //                   [--lcm-url URL] [--lockstep] [--duration S] [--auto-start]
@@ -8,7 +11,8 @@
 // Free-running: a 500 Hz RateLoop on absolute deadlines; each tick drains LCM, runs
 // one update with the latest state and publishes. Lockstep: no clock; every new
 // robot_state_t triggers exactly one update at the message's time and a
-// joint_command_t echoing its tick, so a run is deterministic.
+// joint_command_t echoing its tick, so a run is deterministic. Over DDS the state's
+// time is its tick times the tracker period and LowCmd.reserve[0] echoes the tick.
 // Exit codes: 0 normal (incl. SIGINT/SIGTERM), 1 runtime/transport failure,
 // 2 bad arguments or configuration (nothing is published).
 #include <algorithm>
@@ -18,6 +22,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -28,6 +33,9 @@
 #include "controller/controller.hpp"
 #include "loop/rate_loop.hpp"
 #include "transport/lcm/lcm_link.hpp"
+#if HANDOFF_WITH_DDS
+#include "transport/dds/dds_link.hpp"
+#endif
 
 namespace {
 
@@ -122,6 +130,7 @@ bool parse_args(int argc, char** argv, Options* options) {
 // ControllerConfig::load's, topics are LcmTopics::load's).
 struct RuntimeFile {
   std::string robot_path, policy_path, lcm_url;
+  std::string transport_kind = "lcm";
   bool lockstep = false;
   handoff::RealtimeOptions realtime;
 };
@@ -133,9 +142,15 @@ RuntimeFile load_runtime_file(const std::string& path) {
   file.robot_path = yf::get_string(root, "robot", "", path);
   file.policy_path = yf::get_string(root, "policy", "", path);
   if (const YAML::Node transport = root["transport"]) {
-    if (transport["kind"] && yf::as_string(transport["kind"], "transport.kind", path) != "lcm") {
-      yf::fail(path, "transport.kind", "handoff-runtime speaks LCM only");
+    if (transport["kind"]) file.transport_kind = yf::as_string(transport["kind"], "transport.kind", path);
+    if (file.transport_kind != "lcm" && file.transport_kind != "dds") {
+      yf::fail(path, "transport.kind", "must be 'lcm' or 'dds', got '" + file.transport_kind + "'");
     }
+#if !HANDOFF_WITH_DDS
+    if (file.transport_kind == "dds") {
+      yf::fail(path, "transport.kind", "this build has no DDS transport (install cyclonedds-dev and rebuild)");
+    }
+#endif
     if (transport["url"]) file.lcm_url = yf::as_string(transport["url"], "transport.url", path);
     if (transport["lockstep"]) file.lockstep = yf::as_bool(transport["lockstep"], "transport.lockstep", path);
   }
@@ -149,18 +164,137 @@ RuntimeFile load_runtime_file(const std::string& path) {
   return file;
 }
 
+// The robot side of the controller: states in, joint commands out. handle() also
+// services the LCM planner link, so one wait covers both.
+class RobotLink {
+ public:
+  using StateHandler = std::function<void(const handoff::RobotState& state)>;
+  virtual ~RobotLink() = default;
+  virtual void on_robot_state(StateHandler handler) = 0;
+  virtual bool publish_joint_command(const handoff::JointCommand& command, int64_t tick) = 0;
+  // >0 handled, 0 timeout, <0 receive error.
+  virtual int handle(int timeout_ms) = 0;
+  virtual int handle_pending() = 0;
+  // A reason to damp that the link itself detected, reported once per occurrence.
+  virtual const char* fault() { return nullptr; }
+  virtual std::string name() const = 0;
+  virtual int64_t states() const = 0;
+  virtual int64_t dropped() const = 0;
+};
+
+class LcmRobotLink : public RobotLink {
+ public:
+  explicit LcmRobotLink(LcmLink& link) : link_(link) {}
+  void on_robot_state(StateHandler handler) override {
+    link_.on_robot_state([handler](const handoff::RobotState& state, const handoff_lcm::robot_state_t&) {
+      handler(state);
+    });
+  }
+  bool publish_joint_command(const handoff::JointCommand& command, int64_t tick) override {
+    return link_.publish_joint_command(command, tick);
+  }
+  int handle(int timeout_ms) override { return link_.handle(timeout_ms); }
+  int handle_pending() override { return link_.handle_pending(); }
+  std::string name() const override { return link_.topics().robot_state; }
+  int64_t states() const override { return link_.stats().robot_states; }
+  int64_t dropped() const override { return link_.stats().dropped(); }
+
+ private:
+  LcmLink& link_;
+};
+
+#if HANDOFF_WITH_DDS
+class DdsRobotLink : public RobotLink {
+ public:
+  DdsRobotLink(handoff::dds_transport::DdsLink& dds, LcmLink& lcm, bool lockstep, int64_t period_ns)
+      : dds_(dds), lcm_(lcm), lockstep_(lockstep), period_ns_(period_ns) {}
+  void on_robot_state(StateHandler handler) override {
+    dds_.on_robot_state([this, handler](const handoff::RobotState& state, const handoff::dds_transport::LowState&) {
+      if (lockstep_) {
+        // The robot's clock in lockstep is its tick: LowState has no timestamp.
+        stamped_ = state;
+        stamped_.time_ns = state.tick * period_ns_;
+        handler(stamped_);
+      } else {
+        handler(state);
+      }
+    });
+  }
+  bool publish_joint_command(const handoff::JointCommand& command, int64_t tick) override {
+    // The tick echo is for the lockstep sim only; the robot sees zero there.
+    return dds_.publish_joint_command(command, lockstep_ ? static_cast<uint32_t>(tick) : 0u);
+  }
+  int handle(int timeout_ms) override {
+    // DDS and LCM have no common wait: wait on DDS in short slices, draining LCM.
+    const int64_t deadline = handoff::monotonic_ns() + static_cast<int64_t>(timeout_ms) * 1'000'000;
+    for (;;) {
+      const int64_t left_ms = (deadline - handoff::monotonic_ns()) / 1'000'000;
+      const int n = dds_.handle(static_cast<int>(std::clamp<int64_t>(left_ms, 0, 2)));
+      if (n < 0) return n;
+      const int m = lcm_.handle_pending();
+      if (m < 0) return m;
+      if (n + m > 0 || left_ms <= 0) return n + m;
+    }
+  }
+  int handle_pending() override {
+    const int n = dds_.handle_pending();
+    const int m = lcm_.handle_pending();
+    return n < 0 || m < 0 ? -1 : n + m;
+  }
+  const char* fault() override {
+    const auto& stats = dds_.stats();
+    const int limit = dds_.config().crc_failure_limit;
+    if (stats.crc_failure_run >= limit) {
+      if (!crc_reported_) {
+        crc_reported_ = true;
+        return "LowState CRC failures in a row (transport.dds.crc_failure_limit)";
+      }
+    } else {
+      crc_reported_ = false;
+    }
+    if (dds_.mode_machine() != dds_.config().mode_machine && !mode_reported_) {
+      mode_reported_ = true;
+      return "robot mode_machine changed from the configured variant";
+    }
+    // Matching state is cached by DDS: a cheap read, checked every 64th call.
+    if ((++calls_ & 63) == 0 && dds_.lowcmd_writers() > 0 && !writer_reported_) {
+      writer_reported_ = true;
+      return "another process publishes rt/lowcmd";
+    }
+    return nullptr;
+  }
+  std::string name() const override { return dds_.config().lowstate_topic + " (DDS)"; }
+  int64_t states() const override { return dds_.stats().states; }
+  int64_t dropped() const override { return dds_.stats().dropped(); }
+
+ private:
+  handoff::dds_transport::DdsLink& dds_;
+  LcmLink& lcm_;
+  bool lockstep_;
+  int64_t period_ns_;
+  handoff::RobotState stamped_;
+  bool crc_reported_ = false, mode_reported_ = false, writer_reported_ = false;
+  int64_t calls_ = 0;
+};
+#endif
+
 // Everything one update needs, shared by the free-running loop and the lockstep handler.
 class Runtime {
  public:
-  Runtime(handoff::Controller& controller, LcmLink& link) : controller_(controller), link_(link) {
+  Runtime(handoff::Controller& controller, LcmLink& link, RobotLink& robot)
+      : controller_(controller), link_(link), robot_(robot) {
     latest_state_.resize(controller.robot().num_joints());
     last_command_.resize(controller.robot().num_joints());
   }
 
   // Publishes the tick's joint command and telemetry, then any safety transitions.
   void run_update(int64_t time_ns, int64_t period_ns, const handoff::RobotState& state) {
+    if (const char* reason = robot_.fault()) {
+      std::fprintf(stderr, "[runtime] robot link fault: %s; damping\n", reason);
+      controller_.request(handoff::OperatorRequest::kDamp, time_ns, reason);
+    }
     const handoff::JointCommand& command = controller_.update(time_ns, period_ns, state);
-    link_.publish_joint_command(command, state.tick);
+    robot_.publish_joint_command(command, state.tick);
     last_command_ = command;  // same sizes every tick: no allocation
     link_.publish_telemetry(controller_.telemetry(), controller_.command_stats());
     publish_events();
@@ -200,6 +334,7 @@ class Runtime {
 
   handoff::Controller& controller_;
   LcmLink& link_;
+  RobotLink& robot_;
   handoff::RobotState latest_state_;
   handoff::JointCommand last_command_;
 };
@@ -208,15 +343,15 @@ class Runtime {
 // instead of a stale PD target (the robot link's own timeout also damps).
 constexpr int kShutdownDampingTicks = 10;
 
-int run_free(handoff::Controller& controller, LcmLink& link, Runtime& runtime, const Options& options,
-             const RuntimeFile& file) {
+int run_free(handoff::Controller& controller, LcmLink& link, RobotLink& robot, Runtime& runtime,
+             const Options& options, const RuntimeFile& file) {
   const double rate_hz = controller.config().tracker_rate_hz;
   handoff::apply_realtime(file.realtime, "[runtime]");
   handoff::RateLoop loop(rate_hz);
 
   // A real link's clock is not ours: states are restamped with the local receive
   // time, so the controller's staleness check measures link latency + silence.
-  link.on_robot_state([&](const handoff::RobotState& state, const handoff_lcm::robot_state_t&) {
+  robot.on_robot_state([&](const handoff::RobotState& state) {
     handoff::RobotState& latest = runtime.latest_state();
     latest.tick = state.tick;
     latest.imu = state.imu;
@@ -243,8 +378,8 @@ int run_free(handoff::Controller& controller, LcmLink& link, Runtime& runtime, c
     controller.request(handoff::OperatorRequest::kStart, start_ns, "operator start");
     runtime.publish_events();
   }
-  std::fprintf(stderr, "[runtime] free-running at %.0f Hz on %s, waiting for %s\n", rate_hz,
-               options.lcm_url ? options.lcm_url->c_str() : file.lcm_url.c_str(), link.topics().robot_state.c_str());
+  std::fprintf(stderr, "[runtime] free-running at %.0f Hz, LCM %s, robot states on %s\n", rate_hz,
+               options.lcm_url ? options.lcm_url->c_str() : file.lcm_url.c_str(), robot.name().c_str());
 
   const int64_t duration_ns = static_cast<int64_t>(options.duration_s * 1e9);
   int64_t last_report_ns = start_ns;
@@ -252,8 +387,8 @@ int run_free(handoff::Controller& controller, LcmLink& link, Runtime& runtime, c
   while (!g_stop_requested.load()) {
     const handoff::RateLoop::Tick tick = loop.wait();
     for (int i = 0; i < tick.missed_deadlines; ++i) controller.add_overrun();
-    if (link.handle_pending() < 0 && !g_stop_requested.load()) {
-      std::fprintf(stderr, "[runtime] LCM receive failed; damping and exiting\n");
+    if (robot.handle_pending() < 0 && !g_stop_requested.load()) {
+      std::fprintf(stderr, "[runtime] receive failed; damping and exiting\n");
       break;
     }
     // Until the link has spoken there is nothing to control or to answer.
@@ -272,7 +407,7 @@ int run_free(handoff::Controller& controller, LcmLink& link, Runtime& runtime, c
   if (runtime.have_state) {
     for (int i = 0; i < kShutdownDampingTicks; ++i) {
       const handoff::RateLoop::Tick tick = loop.wait();
-      link.handle_pending();
+      robot.handle_pending();
       runtime.run_update(tick.time_ns, tick.period_ns, runtime.latest_state());
     }
   }
@@ -281,8 +416,9 @@ int run_free(handoff::Controller& controller, LcmLink& link, Runtime& runtime, c
   std::fprintf(stderr, "[runtime] %s\n", loop.report().c_str());
   const auto& stats = link.stats();
   std::fprintf(stderr, "[runtime] stopped: %lld states, %lld commands, %lld operator requests, %lld dropped\n",
-               static_cast<long long>(stats.robot_states), static_cast<long long>(stats.commands),
-               static_cast<long long>(stats.operator_requests), static_cast<long long>(stats.dropped()));
+               static_cast<long long>(robot.states()), static_cast<long long>(stats.commands),
+               static_cast<long long>(stats.operator_requests),
+               static_cast<long long>(stats.dropped() + robot.dropped()));
   return 0;
 }
 
@@ -290,7 +426,8 @@ int run_free(handoff::Controller& controller, LcmLink& link, Runtime& runtime, c
 // (the run is then no longer reproducible; the gap is reported).
 constexpr int64_t kLockstepCommandWaitNs = 2'000'000'000LL;
 
-int run_lockstep(handoff::Controller& controller, LcmLink& link, Runtime& runtime, const Options& options) {
+int run_lockstep(handoff::Controller& controller, LcmLink& link, RobotLink& robot, Runtime& runtime,
+                 const Options& options) {
   const int64_t period_ns = std::llround(1e9 / controller.config().tracker_rate_hz);
   int64_t last_tick = -1;
   int64_t last_time_ns = 0, first_time_ns = -1;
@@ -322,7 +459,7 @@ int run_lockstep(handoff::Controller& controller, LcmLink& link, Runtime& runtim
 
   // Controller time is the robot's clock here (no wall clock enters the run), so the
   // start time is taken from the first state.
-  link.on_robot_state([&](const handoff::RobotState& state, const handoff_lcm::robot_state_t&) {
+  robot.on_robot_state([&](const handoff::RobotState& state) {
     if (first_time_ns < 0) {
       first_time_ns = state.time_ns;
       controller.activate(state.time_ns);
@@ -337,7 +474,7 @@ int run_lockstep(handoff::Controller& controller, LcmLink& link, Runtime& runtim
     if (state.tick <= last_tick || (have_pending && state.tick == pending_state.tick)) {
       // The bridge re-sent a state it has no answer for (e.g. it started first): answer
       // again without a second update, so every tick sees exactly one.
-      if (state.tick == last_tick) link.publish_joint_command(runtime.last_command(), state.tick);
+      if (state.tick == last_tick) robot.publish_joint_command(runtime.last_command(), state.tick);
       return;
     }
     pending_state = state;  // same sizes every tick: no allocation
@@ -355,12 +492,12 @@ int run_lockstep(handoff::Controller& controller, LcmLink& link, Runtime& runtim
     if (first_time_ns >= 0) runtime.on_operator(message, have_pending ? pending_state.time_ns : last_time_ns);
   });
 
-  std::fprintf(stderr, "[runtime] lockstep: waiting for %s\n", link.topics().robot_state.c_str());
+  std::fprintf(stderr, "[runtime] lockstep: waiting for %s\n", robot.name().c_str());
   while (!stopping) {
     if (g_stop_requested.load()) stopping = true;
     // A signal interrupting the wait shows up as an LCM error: not a failure then.
-    if (!stopping && link.handle(100) < 0 && !g_stop_requested.load()) {
-      std::fprintf(stderr, "[runtime] LCM receive failed; exiting\n");
+    if (!stopping && robot.handle(100) < 0 && !g_stop_requested.load()) {
+      std::fprintf(stderr, "[runtime] receive failed; exiting\n");
       return 1;
     }
     if (have_pending && handoff::monotonic_ns() - pending_since_ns > kLockstepCommandWaitNs) {
@@ -382,7 +519,7 @@ int run_lockstep(handoff::Controller& controller, LcmLink& link, Runtime& runtim
     int silent_polls = 0;
     while (damping_replies_left > 0 && silent_polls < 5) {
       if (have_pending) update_pending();
-      const int status = link.handle(100);
+      const int status = robot.handle(100);
       if (status < 0) break;
       if (have_pending) update_pending();
       silent_polls = status == 0 ? silent_polls + 1 : 0;
@@ -391,7 +528,8 @@ int run_lockstep(handoff::Controller& controller, LcmLink& link, Runtime& runtim
     runtime.publish_events();
   }
   std::fprintf(stderr, "[runtime] lockstep stopped after %lld states (%lld dropped, %lld without their command)\n",
-               static_cast<long long>(link.stats().robot_states), static_cast<long long>(link.stats().dropped()),
+               static_cast<long long>(robot.states()),
+               static_cast<long long>(link.stats().dropped() + robot.dropped()),
                static_cast<long long>(commands_missed));
   return 0;
 }
@@ -438,15 +576,41 @@ int main(int argc, char** argv) {
     return 1;
   }
 
+  std::unique_ptr<RobotLink> robot;
+#if HANDOFF_WITH_DDS
+  std::unique_ptr<handoff::dds_transport::DdsLink> dds;
+  if (file.transport_kind == "dds") {
+    using handoff::dds_transport::DdsError;
+    try {
+      const auto dds_config = handoff::dds_transport::DdsConfig::load(options.config_path);
+      dds = std::make_unique<handoff::dds_transport::DdsLink>(dds_config, handoff::dds_transport::DdsRole::kController,
+                                                              controller.robot().num_joints());
+      // Nothing is published before the robot is found, is the configured variant and
+      // has no other controller.
+      dds->start_controller([](const std::string& line) { std::fprintf(stderr, "[runtime] dds: %s\n", line.c_str()); });
+    } catch (const handoff::ConfigError& e) {
+      std::fprintf(stderr, "[runtime] configuration error: %s\n", e.what());
+      return 2;
+    } catch (const DdsError& e) {
+      std::fprintf(stderr, "[runtime] DDS: %s\n", e.what());
+      return e.kind() == DdsError::Kind::kRefused ? 2 : 1;
+    }
+    robot = std::make_unique<DdsRobotLink>(*dds, *link, options.lockstep,
+                                           std::llround(1e9 / controller.config().tracker_rate_hz));
+  }
+#endif
+  if (!robot) robot = std::make_unique<LcmRobotLink>(*link);
+
   struct sigaction action {};
   action.sa_handler = on_signal;
   sigemptyset(&action.sa_mask);
   sigaction(SIGINT, &action, nullptr);
   sigaction(SIGTERM, &action, nullptr);
 
-  std::fprintf(stderr, "[runtime] robot %s, policy %s, %s\n", controller.robot().name.c_str(),
-               controller.contract().name.c_str(), options.lockstep ? "lockstep" : "free-running");
-  Runtime runtime(controller, *link);
-  return options.lockstep ? run_lockstep(controller, *link, runtime, options)
-                          : run_free(controller, *link, runtime, options, file);
+  std::fprintf(stderr, "[runtime] robot %s, policy %s, %s over %s\n", controller.robot().name.c_str(),
+               controller.contract().name.c_str(), options.lockstep ? "lockstep" : "free-running",
+               file.transport_kind.c_str());
+  Runtime runtime(controller, *link, *robot);
+  return options.lockstep ? run_lockstep(controller, *link, *robot, runtime, options)
+                          : run_free(controller, *link, *robot, runtime, options, file);
 }

@@ -183,6 +183,16 @@ PolicyContract PolicyContract::parse_yaml(const std::string& yaml_text, const st
     } else {
       fail(file, "observation.history_layout", "expected term_major or frame_major, got '" + layout + "'");
     }
+    if (observation["history_fill"].IsDefined()) {
+      const std::string fill = get_string(observation, "history_fill", "observation", file);
+      if (fill == "zeros") {
+        c.observation.history_fill = HistoryFill::kZeros;
+      } else if (fill == "first_frame") {
+        c.observation.history_fill = HistoryFill::kFirstFrame;
+      } else {
+        fail(file, "observation.history_fill", "expected zeros or first_frame, got '" + fill + "'");
+      }
+    }
     YAML::Node terms = require(observation, "terms", "observation", file);
     if (!terms.IsSequence() || terms.size() == 0) fail(file, "observation.terms", "expected a non-empty list");
     bool uses_gait = false;

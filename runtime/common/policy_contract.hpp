@@ -24,6 +24,11 @@ class ContractError : public ConfigError {
 //  frame_major: [h0(t0, t1, ...), h1(t0, t1, ...), ...]   (a stack of whole frames)
 enum class HistoryLayout { kTermMajor, kFrameMajor };
 
+// What the history holds before it is full (after a reset):
+//  zeros:       missing frames are zeros (holosoma pads with np.zeros_like)
+//  first_frame: every slot starts as the first frame (mjlab's CircularBuffer)
+enum class HistoryFill { kZeros, kFirstFrame };
+
 struct ObservationTermSpec {
   std::string name;              // registry name, e.g. "projected_gravity"
   int dim = 0;
@@ -34,6 +39,7 @@ struct ObservationTermSpec {
 struct ObservationSpec {
   int history_length = 1;
   HistoryLayout history_layout = HistoryLayout::kTermMajor;
+  HistoryFill history_fill = HistoryFill::kZeros;
   std::vector<ObservationTermSpec> terms;  // in input order
 
   int frame_dim() const;

@@ -45,6 +45,7 @@ void ObservationBuilder::configure(const RobotConfig& robot, const PolicyContrac
   }
   history_length_ = contract.observation.history_length;
   layout_ = contract.observation.history_layout;
+  fill_ = contract.observation.history_fill;
   raw_.assign(max_dim, 0.0);
   frame_.assign(frame_dim_, 0.0f);
   history_.assign(static_cast<size_t>(frame_dim_) * history_length_, 0.0f);
@@ -54,9 +55,10 @@ void ObservationBuilder::configure(const RobotConfig& robot, const PolicyContrac
 }
 
 void ObservationBuilder::reset() {
-  // History starts zero-filled, as holosoma does (base.py _update_obs_history pads
-  // missing frames with zeros); the first frames after reset see zeros as their past.
+  // Until the history is full its missing frames are zeros or copies of the first
+  // frame, as the contract says (the training framework's convention).
   std::fill(history_.begin(), history_.end(), 0.0f);
+  frames_seen_ = 0;
   std::fill(output_.begin(), output_.end(), 0.0f);
   next_ = 0;
   gait_.reset();
@@ -88,6 +90,12 @@ const std::vector<float>& ObservationBuilder::build(const RobotState& state, con
     }
   }
 
+  if (frames_seen_ == 0 && fill_ == HistoryFill::kFirstFrame) {
+    for (int h = 0; h < history_length_; ++h) {
+      std::copy(frame_.begin(), frame_.end(), history_.begin() + static_cast<ptrdiff_t>(h) * frame_dim_);
+    }
+  }
+  ++frames_seen_;
   std::copy(frame_.begin(), frame_.end(), history_.begin() + static_cast<ptrdiff_t>(next_) * frame_dim_);
   next_ = (next_ + 1) % history_length_;
 

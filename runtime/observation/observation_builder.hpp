@@ -53,6 +53,8 @@ class ObservationBuilder {
   int frame_dim_ = 0;
   int history_length_ = 1;
   HistoryLayout layout_ = HistoryLayout::kTermMajor;
+  HistoryFill fill_ = HistoryFill::kZeros;
+  int64_t frames_seen_ = 0;
   GaitPhase gait_;
   std::vector<float> frame_;
   // Ring of the last history_length frames; `next_` is the slot written next,

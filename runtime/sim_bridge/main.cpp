@@ -1,7 +1,10 @@
-// handoff-sim-bridge: MuJoCo physics speaking the robot's side of the LCM link.
+// handoff-sim-bridge: MuJoCo physics speaking the robot's side of the link: the LCM
+// messages (--transport lcm) or the G1's own unitree_hg DDS topics rt/lowstate /
+// rt/lowcmd with CRC (--transport dds; domain, interface and mode_machine from the
+// config's transport.dds), so the runtime drives it exactly as the robot.
 //
 //   handoff-sim-bridge --scene build/scene/g1_scene.xml --robot config/robots/g1_29dof.yaml
-//                      [--config config/runtime/sim.yaml] [--lcm-url URL] [--lockstep]
+//                      [--config config/runtime/sim.yaml] [--transport lcm|dds] [--lcm-url URL] [--lockstep]
 //                      [--physics-hz 500] [--duration S] [--band] [--height-offset M]
 //                      [--command-timeout-ms 50] [--reply-timeout S]
 //
@@ -9,6 +12,8 @@
 // latest joint command is held, and after --command-timeout-ms without one the
 // drivers damp. Lockstep: publish the state for tick k, block until the
 // joint_command_t for tick k arrives, apply, step, publish k+1 — as fast as possible.
+// Over DDS, LowCmd.reserve[0] carries the tick a lockstep reply answers; LowCmds with a
+// bad CRC are ignored, as the motor drivers do. LCM stays the operator link.
 // Operator topic (sim only): "sim_reset", "push" (args: force xyz N, duration s),
 // "band_on", "band_off". Exit codes: 0 done, 1 runtime failure, 2 bad arguments/config.
 #include <atomic>
@@ -25,6 +30,9 @@
 #include "loop/rate_loop.hpp"
 #include "sim_bridge/mujoco_sim.hpp"
 #include "transport/lcm/lcm_link.hpp"
+#if HANDOFF_WITH_DDS
+#include "transport/dds/dds_link.hpp"
+#endif
 
 namespace {
 
@@ -39,6 +47,7 @@ constexpr double kControlRateHz = 500.0;  // the tracker rate the robot_state_t 
 struct Options {
   std::string scene_path, robot_path, config_path;
   std::optional<std::string> lcm_url;
+  std::string transport = "lcm";
   bool lockstep = false;
   double physics_hz = 500.0;
   double duration_s = 0.0;  // sim time; 0 = until stopped
@@ -51,9 +60,10 @@ struct Options {
 void print_usage(FILE* out) {
   std::fprintf(out,
                "usage: handoff-sim-bridge --scene SCENE_XML --robot ROBOT_YAML [--config RUNTIME_YAML]\n"
-               "                          [--lcm-url URL] [--lockstep] [--physics-hz 500] [--duration S] [--band]\n"
+               "                          [--transport lcm|dds] [--lcm-url URL] [--lockstep] [--physics-hz 500] [--duration S] [--band]\n"
                "                          [--height-offset M] [--command-timeout-ms 50] [--reply-timeout S]\n"
-               "  --config supplies topic names and the LCM URL (defaults: the HANDOFF_* topics, udpm ttl=0).\n"
+               "  --config supplies topic names and the LCM URL (defaults: the HANDOFF_* topics, udpm ttl=0);\n"
+               "  with --transport dds also transport.dds (domain, interface, peers, mode_machine).\n"
                "  Generate the scene with: python -m handoff_tools.sim.scene --robot ROBOT_YAML --out SCENE_XML\n");
 }
 
@@ -84,6 +94,13 @@ bool parse_args(int argc, char** argv, Options* options) {
     } else if (arg == "--config") {
       if (!need_value()) return false;
       options->config_path = argv[++i];
+    } else if (arg == "--transport") {
+      if (!need_value()) return false;
+      options->transport = argv[++i];
+      if (options->transport != "lcm" && options->transport != "dds") {
+        std::fprintf(stderr, "[sim-bridge] --transport must be lcm or dds, got '%s'\n", options->transport.c_str());
+        return false;
+      }
     } else if (arg == "--lcm-url") {
       if (!need_value()) return false;
       options->lcm_url = argv[++i];
@@ -125,18 +142,71 @@ std::string url_from_config(const std::string& path) {
   return "";
 }
 
+#if HANDOFF_WITH_DDS
+using DdsLinkPtr = handoff::dds_transport::DdsLink*;
+#else
+using DdsLinkPtr = void*;
+#endif
+
 class Bridge {
  public:
-  Bridge(handoff::MujocoSim& sim, LcmLink& link, const Options& options)
-      : sim_(sim), link_(link), options_(options) {
+  // `dds` set: states and joint commands go over DDS, LCM carries operator requests.
+  Bridge(handoff::MujocoSim& sim, LcmLink& link, DdsLinkPtr dds, const Options& options)
+      : sim_(sim), link_(link), dds_(dds), options_(options) {
     state_.resize(sim.num_joints());
-    link.on_joint_command([this](const handoff::JointCommand& command) { on_joint_command(command); });
     link.on_operator([this](const handoff::lcm_transport::OperatorMessage& message) { on_operator(message); });
+#if HANDOFF_WITH_DDS
+    if (dds_) {
+      dds_->on_joint_command([this](const handoff::JointCommand& command, uint32_t tick_echo) {
+        on_joint_command(command, tick_echo);
+      });
+      return;
+    }
+#endif
+    link.on_joint_command([this](const handoff::JointCommand& command) {
+      on_joint_command(command, static_cast<uint32_t>(command.tick));
+    });
   }
 
   void publish_state() {
     sim_.state(&state_);
+#if HANDOFF_WITH_DDS
+    if (dds_) {
+      dds_->publish_robot_state(state_);
+      return;
+    }
+#endif
     link_.publish_robot_state(state_, sim_.base_position(), sim_.base_linear_velocity());
+  }
+
+  // One wait over the command link and the operator link (DDS and LCM have no common
+  // wait: DDS in short slices, LCM drained in between).
+  int handle(int timeout_ms) {
+#if HANDOFF_WITH_DDS
+    if (dds_) {
+      const int64_t deadline = handoff::monotonic_ns() + static_cast<int64_t>(timeout_ms) * 1'000'000;
+      for (;;) {
+        const int64_t left_ms = (deadline - handoff::monotonic_ns()) / 1'000'000;
+        const int n = dds_->handle(static_cast<int>(left_ms < 0 ? 0 : left_ms > 2 ? 2 : left_ms));
+        const int m = link_.handle_pending();
+        check_single_controller();
+        if (n < 0 || m < 0) return -1;
+        if (n + m > 0 || left_ms <= 0) return n + m;
+      }
+    }
+#endif
+    return link_.handle(timeout_ms);
+  }
+  int handle_pending() {
+#if HANDOFF_WITH_DDS
+    if (dds_) {
+      const int n = dds_->handle_pending();
+      const int m = link_.handle_pending();
+      check_single_controller();
+      return n < 0 || m < 0 ? -1 : n + m;
+    }
+#endif
+    return link_.handle_pending();
   }
 
   bool finished() const {
@@ -151,8 +221,8 @@ class Bridge {
                  prefix, static_cast<double>(sim_.time_ns()) * 1e-9, static_cast<long long>(sim_.tick()), pos[0],
                  pos[1], pos[2], sim_.band_enabled() ? ", band on" : "",
                  sim_.command_timed_out() ? ", damping (no command)" : "",
-                 static_cast<long long>(link_.stats().joint_commands), static_cast<long long>(stale_commands_),
-                 static_cast<long long>(link_.stats().dropped()));
+                 static_cast<long long>(commands()), static_cast<long long>(stale_commands_),
+                 static_cast<long long>(dropped()));
   }
 
   int run_free() {
@@ -162,8 +232,8 @@ class Bridge {
     int64_t last_report_ns = handoff::monotonic_ns();
     while (!g_stop_requested.load() && !finished()) {
       const handoff::RateLoop::Tick tick = loop.wait();
-      if (link_.handle_pending() < 0 && !g_stop_requested.load()) {
-        std::fprintf(stderr, "[sim-bridge] LCM receive failed\n");
+      if (handle_pending() < 0 && !g_stop_requested.load()) {
+        std::fprintf(stderr, "[sim-bridge] receive failed\n");
         return 1;
       }
       sim_.step();
@@ -190,21 +260,22 @@ class Bridge {
       bool warned = false;
       while (!reply_received_) {
         if (g_stop_requested.load()) break;
-        const int status = link_.handle(100);
+        const int status = handle(100);
         if (status < 0 && !g_stop_requested.load()) {
-          std::fprintf(stderr, "[sim-bridge] LCM receive failed\n");
+          std::fprintf(stderr, "[sim-bridge] receive failed\n");
           return 1;
         }
         if (reply_received_) break;
         const int64_t now = handoff::monotonic_ns();
         if (now - wait_start > static_cast<int64_t>(options_.reply_timeout_s * 1e9)) {
           std::fprintf(stderr,
-                       "[sim-bridge] lockstep: no joint_command for tick %lld within %.0f s; is handoff-runtime "
-                       "running with --lockstep on the same LCM URL and topics?\n",
+                       "[sim-bridge] lockstep: no joint command for tick %lld within %.0f s; is handoff-runtime "
+                       "running with --lockstep on the same transport (LCM URL and topics / DDS domain)?\n",
                        static_cast<long long>(awaiting_tick_), options_.reply_timeout_s);
           return 1;
         }
-        if (now - last_resend >= 1'000'000'000LL) {
+        // DDS readers keep one sample best-effort: re-offer sooner than over LCM.
+        if (now - last_resend >= (dds_ ? 200'000'000LL : 1'000'000'000LL)) {
           // The runtime may have subscribed after the first publish: offer the state again
           // (it answers a repeated tick without a second update).
           if (!warned) {
@@ -235,11 +306,38 @@ class Bridge {
   }
 
  private:
-  void on_joint_command(const handoff::JointCommand& command) {
+  int64_t commands() const {
+#if HANDOFF_WITH_DDS
+    if (dds_) return dds_->stats().commands;
+#endif
+    return link_.stats().joint_commands;
+  }
+  int64_t dropped() const {
+#if HANDOFF_WITH_DDS
+    if (dds_) return dds_->stats().dropped() + link_.stats().dropped();
+#endif
+    return link_.stats().dropped();
+  }
+
+  // Two rt/lowcmd writers means two controllers fighting over the motors: say so
+  // loudly (the robot would obey both). Checked about once a second.
+  void check_single_controller() {
+#if HANDOFF_WITH_DDS
+    if (dds_ && (++checks_ % 500) == 0) {
+      const int writers = dds_->lowcmd_writers();
+      if (writers > 1 && !warned_writers_) {
+        std::fprintf(stderr, "[sim-bridge] FATAL misconfiguration: %d processes publish rt/lowcmd\n", writers);
+        warned_writers_ = true;
+      }
+    }
+#endif
+  }
+
+  void on_joint_command(const handoff::JointCommand& command, uint32_t tick_echo) {
     if (options_.lockstep) {
       // Only the answer to the state just published moves the sim; late or repeated
-      // replies (to re-offered states) are ignored.
-      if (command.tick != awaiting_tick_ || reply_received_) {
+      // replies (to re-offered states) are ignored. DDS echoes 32 bits of the tick.
+      if (tick_echo != static_cast<uint32_t>(awaiting_tick_) || reply_received_) {
         ++stale_commands_;
         return;
       }
@@ -266,7 +364,10 @@ class Bridge {
 
   handoff::MujocoSim& sim_;
   LcmLink& link_;
+  DdsLinkPtr dds_ = nullptr;
   const Options& options_;
+  int64_t checks_ = 0;
+  bool warned_writers_ = false;
   handoff::RobotState state_;
   int64_t awaiting_tick_ = -1;
   bool reply_received_ = false;
@@ -315,6 +416,33 @@ int main(int argc, char** argv) {
     return 1;
   }
 
+#if HANDOFF_WITH_DDS
+  std::unique_ptr<handoff::dds_transport::DdsLink> dds;
+  if (options.transport == "dds") {
+    try {
+      if (options.config_path.empty()) throw handoff::ConfigError("--transport dds needs --config (transport.dds)");
+      const auto dds_config = handoff::dds_transport::DdsConfig::load(options.config_path);
+      dds = std::make_unique<handoff::dds_transport::DdsLink>(dds_config, handoff::dds_transport::DdsRole::kRobot,
+                                                              sim->num_joints());
+      std::fprintf(stderr, "[sim-bridge] DDS %s / %s, mode_machine %d, %s\n", dds_config.lowstate_topic.c_str(),
+                   dds_config.lowcmd_topic.c_str(), dds_config.mode_machine, dds_config.describe().c_str());
+    } catch (const handoff::ConfigError& e) {
+      std::fprintf(stderr, "[sim-bridge] configuration error: %s\n", e.what());
+      return 2;
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "[sim-bridge] DDS: %s\n", e.what());
+      return 1;
+    }
+  }
+  DdsLinkPtr dds_ptr = dds.get();
+#else
+  if (options.transport == "dds") {
+    std::fprintf(stderr, "[sim-bridge] this build has no DDS transport (install cyclonedds-dev and rebuild)\n");
+    return 2;
+  }
+  DdsLinkPtr dds_ptr = nullptr;
+#endif
+
   struct sigaction action {};
   action.sa_handler = on_signal;
   sigemptyset(&action.sa_mask);
@@ -324,6 +452,6 @@ int main(int argc, char** argv) {
   std::fprintf(stderr, "[sim-bridge] %s: %d joints, physics %.0f Hz (%d substeps), %s on %s%s\n",
                options.scene_path.c_str(), sim->num_joints(), options.physics_hz, sim->substeps(),
                options.lockstep ? "lockstep" : "free-running", url.c_str(), options.band ? ", band on" : "");
-  Bridge bridge(*sim, *link, options);
+  Bridge bridge(*sim, *link, dds_ptr, options);
   return options.lockstep ? bridge.run_lockstep() : bridge.run_free();
 }

@@ -110,6 +110,20 @@ TEST_F(ObservationBuilderTest, TermMajorHistoryOldestFirstZeroFilled) {
   EXPECT_EQ(obs, (std::vector<float>{0, 0, 2, 0, 0, 0, 0, 0, 0, 1, 1, 1}));
 }
 
+TEST_F(ObservationBuilderTest, FirstFrameFillRepeatsTheFirstFrameUntilFull) {
+  PolicyContract contract = two_term_contract(robot, HistoryLayout::kFrameMajor, 3);
+  contract.observation.history_fill = HistoryFill::kFirstFrame;  // mjlab's convention
+  ObservationBuilder builder;
+  builder.configure(robot, contract);
+  set_frame_inputs(1);
+  EXPECT_EQ(builder.build(state, command, nullptr), (std::vector<float>{2, 1, 1, 1, 2, 1, 1, 1, 2, 1, 1, 1}));
+  set_frame_inputs(7);
+  EXPECT_EQ(builder.build(state, command, nullptr), (std::vector<float>{2, 1, 1, 1, 2, 1, 1, 1, 14, 5, 5, 5}));
+  builder.reset();  // a new episode starts filling again from its own first frame
+  set_frame_inputs(3);
+  EXPECT_EQ(builder.build(state, command, nullptr), (std::vector<float>{6, 3, 3, 3, 6, 3, 3, 3, 6, 3, 3, 3}));
+}
+
 TEST_F(ObservationBuilderTest, FrameMajorHistoryOldestFirst) {
   ObservationBuilder builder;
   builder.configure(robot, two_term_contract(robot, HistoryLayout::kFrameMajor, 2));

@@ -1,7 +1,13 @@
 """Shared fixtures: repo paths on sys.path so `handoff_tools` imports without installing."""
 
+import os
 import sys
 from pathlib import Path
+
+# Offscreen rendering on CPU-only machines: MuJoCo picks its GL backend when
+# `mujoco` is first imported, and any test may be the first to import it.
+os.environ.setdefault("MUJOCO_GL", "osmesa")
+os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 
 import pytest
 

@@ -175,6 +175,22 @@ def test_history_layout_zero_filled_oldest_first(robot, layout):
     np.testing.assert_array_equal(obs.build(state, cmd(5), np.zeros(29)), expect([0, 0, 5]))
 
 
+def test_history_first_frame_fill(robot):
+    import dataclasses
+
+    contract = _two_term_contract("frame_major", 3)
+    contract = dataclasses.replace(
+        contract, observation=dataclasses.replace(contract.observation, history_fill="first_frame"))
+    obs = ReferenceObservation(robot, contract)
+    state = _random_state(np.random.default_rng(4))
+    cmd = lambda k: np.array([10 * k + 1, 10 * k + 2, 10 * k + 3] + [0.0] * 7)
+    frame = lambda k: [10 * k + 3, 10 * k + 1, 10 * k + 2]
+    np.testing.assert_array_equal(obs.build(state, cmd(1), np.zeros(29)), frame(1) * 3)
+    np.testing.assert_array_equal(obs.build(state, cmd(2), np.zeros(29)), frame(1) * 2 + frame(2))
+    obs.reset()
+    np.testing.assert_array_equal(obs.build(state, cmd(5), np.zeros(29)), frame(5) * 3)
+
+
 def test_holosoma_history_helper_zero_fills_like_us():
     """Run holosoma's _update_obs_history with H=3: missing frames are zeros, oldest first."""
     fake = SimpleNamespace(history_length_dict={"actor_obs": 3}, obs_terms_sorted={"actor_obs": ["a", "b"]},

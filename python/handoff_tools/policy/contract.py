@@ -69,6 +69,7 @@ class ObservationSpec:
     history_length: int
     history_layout: str        # "term_major" | "frame_major"
     terms: tuple[ObservationTermSpec, ...]
+    history_fill: str = "zeros"  # "zeros" (holosoma) | "first_frame" (mjlab): slots before the history is full
 
     @property
     def frame_dim(self) -> int:
@@ -373,6 +374,9 @@ def parse_contract(data: Any, source_path: str, onnx_path_override: str | None =
     layout = obs_node.get("history_layout", "term_major")
     if layout not in HISTORY_LAYOUTS:
         raise ContractError(f"{where}: observation.history_layout must be one of {list(HISTORY_LAYOUTS)}, got {layout!r}")
+    fill = obs_node.get("history_fill", "zeros")
+    if fill not in ("zeros", "first_frame"):
+        raise ContractError(f"{where}: observation.history_fill must be 'zeros' or 'first_frame', got {fill!r}")
     terms_node = _req(obs_node, "terms", f"{where}: observation")
     if not isinstance(terms_node, list) or not terms_node:
         raise ContractError(f"{where}: observation.terms: expected a non-empty list")
@@ -416,7 +420,8 @@ def parse_contract(data: Any, source_path: str, onnx_path_override: str | None =
         action_clip=action_clip,
         kp=kp,
         kd=kd,
-        observation=ObservationSpec(history_length=history_length, history_layout=layout, terms=tuple(terms)),
+        observation=ObservationSpec(history_length=history_length, history_layout=layout, terms=tuple(terms),
+                                    history_fill=fill),
         gait=gait,
         command=CommandSpec(ranges=tuple(ranges), hold=hold),
         raw=data,

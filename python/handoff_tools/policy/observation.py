@@ -179,10 +179,12 @@ class ReferenceObservation:
         return self.stack().astype(np.float32)
 
     def stack(self) -> np.ndarray:
-        """The history laid out per the contract, zero-padded (oldest first) while filling."""
+        """The history laid out per the contract (oldest first); while filling, the missing
+        frames are zeros or the first frame (`history_fill`)."""
         spec = self.contract.observation
         frame_dim = spec.frame_dim
-        frames = [np.zeros(frame_dim)] * (spec.history_length - len(self.history)) + list(self.history)
+        pad = np.zeros(frame_dim) if spec.history_fill == "zeros" else self.history[0]
+        frames = [pad] * (spec.history_length - len(self.history)) + list(self.history)
         if spec.history_layout == "frame_major":
             return np.concatenate(frames)
         # term_major: each term's H values (oldest first), term after term.

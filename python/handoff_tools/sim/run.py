@@ -1,11 +1,12 @@
 """`handoff sim`: the MuJoCo sim bridge, the C++ runtime and a command source, over LCM.
 
 Processes (all children of this one, stopped with SIGTERM at the end):
-  lcm-logger          records every LCM message to the log (the report is computed from it)
   handoff-sim-bridge  MuJoCo physics speaking the robot's side of the link
   handoff-runtime     the controller (stand up -> policy)
 This process publishes the operator `start` and the planner command (50 Hz of sim
-time) and prints progress.
+time), records every LCM message to the log (the report is computed from it) and
+prints progress. It records in-process with an unbounded subscription queue: the
+stock lcm-logger keeps a 30-message queue and silently dropped states on a busy machine.
 
 Network rule: LCM udpm must not reach the host network. `--netns private` (default)
 re-executes the session inside a private user+network namespace where only `lo`
@@ -271,17 +272,23 @@ class SimSession:
                                f"{child.stderr_tail()}")
 
     def _stop_children(self) -> None:
-        # Runtime first (it leaves the robot damped), then the bridge, the logger last so it
-        # records everything up to the end; the logger flushes on SIGINT.
-        for child in reversed(self.children):
-            if child.process.poll() is None:
-                child.process.send_signal(signal.SIGINT if child.name == "lcm-logger" else signal.SIGTERM)
+        # Runtime first (it answers the bridge's next states with damping and exits),
+        # then the bridge.
+        for name in ("handoff-runtime", "handoff-sim-bridge"):
+            for child in self.children:
+                if child.name != name or child.process.poll() is not None:
+                    continue
+                child.process.send_signal(signal.SIGTERM)
                 try:
                     child.process.wait(timeout=STOP_TIMEOUT_S)
                 except subprocess.TimeoutExpired:
                     print(f"[sim] {child.name} did not stop within {STOP_TIMEOUT_S:.0f} s; killing it", flush=True)
                     child.process.kill()
                     child.process.wait()
+        # What they published while stopping still belongs in the log.
+        deadline = time.monotonic() + 0.3
+        while time.monotonic() < deadline and self.lc.handle_timeout(20) > 0:
+            pass
 
     def build_scene(self) -> Path:
         SCENE_XML.parent.mkdir(parents=True, exist_ok=True)
@@ -306,10 +313,10 @@ class SimSession:
         # command, so the whole session replays bit for bit.
         return argv + (["--lockstep", "--lockstep-command"] if self.opts.lockstep else [])
 
-    def logger_argv(self) -> list[str]:
-        return [str(lcm_logger_binary()), "-q", "-f", "-l", logger_url(self.p.url), str(self.log_path)]
-
     # -- LCM
+    def _record(self, channel, data) -> None:
+        self.event_log.write_event(int(time.time() * 1e6), channel, data)
+
     def _on_state(self, channel, data) -> None:
         msg = self.types.robot_state_t.decode(data)
         self.last_state_wall = time.monotonic()
@@ -355,6 +362,9 @@ class SimSession:
         scene = self.build_scene()
         self.log_path.parent.mkdir(parents=True, exist_ok=True)
         self.lc = lcm.LCM(self.p.url)
+        self.event_log = lcm.EventLog(str(self.log_path), "w", overwrite=True)
+        recorder = self.lc.subscribe(".*", self._record)
+        recorder.set_queue_capacity(0)  # no limit: the log must be complete
         topics = self.p.topics
         self.lc.subscribe(topics.robot_state, self._on_state)
         self.lc.subscribe(topics.telemetry, self._on_telemetry)
@@ -367,8 +377,6 @@ class SimSession:
                 c = self.p.contract.command.ranges
                 keyboard = KeyboardCommand(self.p.contract.command.hold, c[0], c[2])
                 source = keyboard
-            self._spawn("lcm-logger", self.logger_argv())
-            time.sleep(0.3)   # the logger must be subscribed before the first message
             self._spawn("handoff-runtime", self.runtime_argv())
             time.sleep(0.2)   # the runtime subscribes before the bridge's first state
             self._spawn("handoff-sim-bridge", self.bridge_argv(scene))
@@ -377,6 +385,7 @@ class SimSession:
             if keyboard is not None:
                 keyboard.close()
             self._stop_children()
+            self.event_log.close()
         return self._finish()
 
     def _loop(self, source: CommandSource) -> None:
@@ -488,36 +497,6 @@ class SimSession:
             print(f"[sim] rendered {len(frames)} frames into {self.opts.render_dir}", flush=True)
         print(f"[sim] log: {self.log_path}", flush=True)
         return report
-
-
-def lcm_logger_binary() -> Path:
-    """The C lcm-logger itself, not the pip package's Python wrapper (.venv/bin/lcm-logger).
-
-    The wrapper runs the binary with subprocess.call, which answers our SIGINT with a
-    SIGKILL of the binary, so the log's last flush interval (the shutdown transition)
-    was lost; and where SIGINT is ignored (a background job) the wrapper was killed
-    after STOP_TIMEOUT_S and the binary was left running, orphaned.
-    """
-    import lcm
-
-    binary = Path(lcm.__file__).resolve().parent.parent / "bin" / "lcm-logger"
-    return binary if os.access(binary, os.X_OK) else Path(sys.executable).parent / "lcm-logger"
-
-
-LOGGER_RECV_BUF_BYTES = 4 * 1024 * 1024
-
-
-def logger_url(url: str) -> str:
-    """The LCM URL for lcm-logger, with a large socket receive buffer on udpm.
-
-    The logger is the one listener nothing waits for: on a busy machine (lockstep keeps
-    every core busy) its receive thread can be starved for a tenth of a second, which
-    overflows the default ~200 KB buffer (about 50 ticks of traffic) and silently drops
-    datagrams from the log. The kernel caps the request at net.core.rmem_max.
-    """
-    if not url.startswith("udpm://") or "recv_buf_size=" in url:
-        return url
-    return f"{url}{'&' if '?' in url else '?'}recv_buf_size={LOGGER_RECV_BUF_BYTES}"
 
 
 def topics_label(p: PreparedSim) -> str:
