@@ -74,7 +74,12 @@ TEST(DdsProcesses, LockstepOverDdsIsDeterministicAndCrcClean) {
   EXPECT_EQ(find(first, "bridge_rc=(\\d+)"), "0") << first;
   EXPECT_EQ(find(first, "runtime_rc=(\\d+)"), "0") << first;
   EXPECT_NE(first.find("first LowState: mode_machine 5 as configured"), std::string::npos) << first;
-  EXPECT_EQ(find(first, "commands (\\d+), stale"), "1000") << first;  // one LowCmd per tick
+  // One LowCmd per tick. A runtime that starts late answers the bridge's re-sent first
+  // state a second time; the bridge counts that reply as stale and ignores it.
+  const int commands = std::stoi(find(first, "commands (\\d+), stale"));
+  const int stale = std::stoi(find(first, "stale (\\d+)"));
+  EXPECT_EQ(commands - stale, 1000) << first;
+  EXPECT_LE(stale, 2) << first;
   EXPECT_EQ(find(first, "dropped (\\d+)"), "0") << first;             // every CRC valid
   EXPECT_EQ(find(first, "without their command\\)"), "") << first;
   const std::string checksum = find(first, "checksum ([-0-9.e+]+)");

@@ -73,3 +73,28 @@ def test_workspace_resumes_and_is_deterministic(tmp_path):
     assert list(csv.DictReader(open(other / "workspace_trials.csv"))) == rows2
     with pytest.raises(WorkspaceError):
         run_workspace(POLICY, tmp_path, "ik", proto(3), workers=1, quiet=True, plot=False)
+
+
+def test_early_stop_keeps_the_verdict_and_ramp_is_explicit():
+    """Early stop only shortens trials that can no longer be feasible; the target ramp is
+    an opt-in (the paper's instant switch is the default) and must fit in settle."""
+    from handoff_tools.eval.parallel import EpisodeSpec
+    from handoff_tools.eval.workspace import WorkspaceError, WorkspaceProtocol, workspace_trial
+
+    assert WorkspaceProtocol().target_ramp_s == 0.0
+    with pytest.raises(WorkspaceError):
+        WorkspaceProtocol(target_ramp_s=3.0).validate()
+    ep = EpisodeSpec(POLICY, "ik").build()
+    hold = np.array(ep.hold)
+    cases = [(hold[4:7], hold[7:10]), (np.array([0.5, 0.5, 0.5]), np.array([0.5, -0.5, 0.5]))]
+    for left, right in cases:
+        verdicts = []
+        for es in (True, False):
+            p = WorkspaceProtocol(warmup_s=0.2, settle_s=1.0, measure_s=1.0, early_stop=es, early_stop_chunk_s=0.25)
+            verdicts.append(workspace_trial(ep, "t", "discovery", 0, left, right, p))
+        assert verdicts[0]["feasible"] == verdicts[1]["feasible"]
+        assert np.isnan(verdicts[1]["stopped_s"])
+    assert verdicts[0]["feasible"] == 0 and verdicts[0]["stopped_s"] <= 2.0     # the unreachable pair
+    ramp = workspace_trial(ep, "t", "discovery", 0, *cases[0],
+                           WorkspaceProtocol(warmup_s=0.2, settle_s=1.0, measure_s=0.5, target_ramp_s=0.5))
+    assert ramp["feasible"] == 1            # a ramp from the hold to the hold changes nothing

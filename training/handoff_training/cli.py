@@ -7,7 +7,9 @@ import os
 import sys
 from dataclasses import replace
 
-TASKS = ("student", "teacher-wbc", "teacher-loco", "teacher-recovery")
+from handoff_training.ablations import ABLATIONS
+
+TASKS = ("student", "teacher-wbc", "teacher-loco", "teacher-recovery", *ABLATIONS)
 
 
 def add_parsers(sub) -> None:
@@ -19,8 +21,11 @@ def add_parsers(sub) -> None:
     train.add_argument("--num-envs", type=int, default=None)
     train.add_argument("--iterations", type=int, default=None)
     train.add_argument("--save-interval", type=int, default=None)
-    train.add_argument("--distill", choices=("walker", "handoff"), default="walker")
+    train.add_argument("--distill", choices=("walker", "handoff", "loco-recovery"), default="walker")
+    train.add_argument("--teacher", action="append", default=[], metavar="NAME=RUN_OR_CHECKPOINT",
+                       help="a trained teacher for distillation: loco=DIR, amp=DIR, wbc=DIR (repeatable)")
     train.add_argument("--device", default=None, help="cpu or cuda:0 (default: cuda if available)")
+    train.add_argument("--stability", action="store_true", help="add the B.5 stability reward stack (student, teacher-wbc)")
     train.set_defaults(func=cmd_train)
     export = sub.add_parser("export", help="export a trained student to ONNX with its runtime contract")
     export.add_argument("checkpoint", metavar="RUN_OR_CHECKPOINT")
@@ -35,10 +40,28 @@ def cmd_train(args: argparse.Namespace) -> int:
     from handoff_training.rl.config import SMOKE, SMOKE_PPO, TrainCfg
     from handoff_training.rl.trainer import Trainer
 
-    if args.task != "student":
+    if args.task == "teacher-wbc":   # PPO on the WBC motion-tracking task (tasks/wbc_env.py)
+        return _train_wbc(args)
+    from handoff_training.rl.teacher_runner import TEACHER_TASKS
+    if args.task in TEACHER_TASKS:   # rsl-rl runner (+ AMP for teacher-recovery)
+        from handoff_training.rl.teacher_runner import train_teacher
+        device = args.device or ("cuda:0" if torch.cuda.is_available() else "cpu")
+        if device == "cpu":
+            torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
+        summary = train_teacher(args.task, args.out, smoke=args.smoke, num_envs=args.num_envs,
+                                iterations=args.iterations, save_interval=args.save_interval, device=device,
+                                resume=args.resume)
+        print(json.dumps(summary))
+        return 0
+    if args.task in ABLATIONS:     # a Table 1a row: the student with that row's distillation / env
+        from handoff_training.ablations import describe, train_cfg
+        print(json.dumps(describe(args.task)), flush=True)
+        cfg = train_cfg(args.task)
+    elif args.task != "student":
         print(f"error: task '{args.task}' is not implemented yet (issue 6); available: student", file=sys.stderr)
         return 2
-    cfg = TrainCfg(task=args.task, distill=args.distill)
+    else:
+        cfg = TrainCfg(task=args.task, distill=args.distill, stability=args.stability)
     if args.smoke:
         cfg = replace(cfg, **SMOKE, ppo=replace(cfg.ppo, **SMOKE_PPO))
     if args.num_envs:
@@ -50,7 +73,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     device = args.device or ("cuda:0" if torch.cuda.is_available() else "cpu")
     if device == "cpu":
         torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
-    trainer = Trainer(cfg, args.out, device=device, resume=args.resume)
+    from handoff_training.export import find_checkpoint
+    teachers = {k: str(find_checkpoint(v)) for k, v in (t.split("=", 1) for t in args.teacher)}
+    trainer = Trainer(cfg, args.out, device=device, resume=args.resume, teacher_checkpoints=teachers)
     try:
         summary = trainer.learn()
     except KeyboardInterrupt:   # time budget (timeout --signal=INT) or Ctrl-C: keep what was learned
@@ -63,11 +88,45 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_export(args: argparse.Namespace) -> int:
-    from handoff_training.export import ExportError, export_checkpoint
+def _train_wbc(args: argparse.Namespace) -> int:
+    import torch
 
+    from handoff_training.rl.config import SMOKE, SMOKE_PPO, TrainCfg
+    from handoff_training.tasks.wbc_env import make_wbc_trainer
+
+    cfg = TrainCfg(task="teacher-wbc", stability=args.stability)
+    if args.smoke:
+        cfg = replace(cfg, **SMOKE, ppo=replace(cfg.ppo, **SMOKE_PPO))
+    if args.num_envs:
+        cfg = replace(cfg, ppo=replace(cfg.ppo, num_envs=args.num_envs))
+    if args.iterations:
+        cfg = replace(cfg, max_iterations=args.iterations)
+    if args.save_interval:
+        cfg = replace(cfg, save_interval=args.save_interval)
+    device = args.device or ("cuda:0" if torch.cuda.is_available() else "cpu")
+    if device == "cpu":
+        torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
+    trainer = make_wbc_trainer(cfg, args.out, device=device, resume=args.resume)
     try:
-        report = export_checkpoint(args.checkpoint, args.output)
+        summary = trainer.learn()
+    except KeyboardInterrupt:
+        path = trainer.save()
+        print(f"[train] interrupted at iteration {trainer.iteration}; saved {path}", flush=True)
+        return 130
+    path = trainer.save()
+    print(json.dumps({"out": args.out, "iteration": trainer.iteration, "checkpoint": str(path),
+                      "env_steps_per_s": round(summary.get("env_steps_per_s", 0.0), 1)}))
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from handoff_training.export import ExportError, export_checkpoint, find_checkpoint
+
+    from handoff_training.teachers.checkpoint_teacher import export_teacher, is_teacher_checkpoint
+    try:
+        ckpt = find_checkpoint(args.checkpoint)
+        report = export_teacher(ckpt, args.output) if is_teacher_checkpoint(ckpt) else \
+            export_checkpoint(args.checkpoint, args.output)
     except (ExportError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -38,7 +38,16 @@ def add_eval_parser(sub) -> None:
     w.add_argument("--pairing", choices=["mirrored", "independent"], default="mirrored")
     w.add_argument("--hull-points", choices=["targets_feasible", "reached_feasible"], default="targets_feasible")
     w.add_argument("--combine", choices=["pooled", "split"], default="pooled")
+    w.add_argument("--target-ramp", type=float, default=0.0, metavar="S",
+                   help="ramp the wrist targets from the hold over the first S s of settle (0 = the paper's "
+                        "instant switch, the default)")
+    w.add_argument("--ik-lowpass", type=float, default=0.0, metavar="TAU",
+                   help="IK output low-pass time constant in s (0 = off, the default; ~0.2 FALCON-style)")
+    w.add_argument("--no-early-stop", dest="early_stop", action="store_false",
+                   help="run every trial to the end (same feasibility; full-length diagnostic columns)")
     w.add_argument("--fresh", action="store_true", help="discard trials already in --out")
+    w.add_argument("--score-only", action="store_true",
+                   help="run nothing: score the trials already in --out (a partial run is marked so)")
 
     r = evs.add_parser("report", help="Markdown + HTML table of result directories")
     r.add_argument("dirs", nargs="+", metavar="DIR")
@@ -64,11 +73,14 @@ def cmd_eval(args: argparse.Namespace) -> int:
             rep = run_workspace(args.policy, args.out, args.adapter,
                                 WorkspaceProtocol(discovery=args.discovery, accuracy=args.accuracy, seed=args.seed,
                                                   pairing=args.pairing, hull_points=args.hull_points,
-                                                  combine=args.combine), args.workers, fresh=args.fresh)
+                                                  combine=args.combine, target_ramp_s=args.target_ramp,
+                                                  early_stop=args.early_stop), args.workers, fresh=args.fresh,
+                                ik_lowpass_tau_s=args.ik_lowpass, score_only=args.score_only)
         except WorkspaceError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
-        print(json.dumps({k: rep[k] for k in ("feasible_frac", "hull_vol_m3", "robust_ws_m3", "trials")}))
+        print(json.dumps({k: rep[k] for k in ("feasible_frac", "hull_vol_m3", "robust_ws_m3", "trials",
+                                              "trials_expected", "complete")}))
         return 0
     if args.eval_command == "report":
         from handoff_tools.eval.report import write_report

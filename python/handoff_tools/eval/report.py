@@ -23,6 +23,8 @@ def collect(dirs) -> list[dict]:
             raise FileNotFoundError(f"{d}: no velocity.json or workspace.json")
         src = v or w
         name = src["policy"] + (" + IK" if src.get("adapter") == "ik" else "")
+        if w is not None and not w.get("complete", True):
+            name += f" (PARTIAL: {w['trials']}/{w['trials_expected']} trials)"
         rows.append({"name": name, "dir": d, "velocity": v, "workspace": w,
                      "plots": [p for p in (d / "velocity.png", d / "workspace_hull.png") if p.is_file()]})
     return rows

@@ -43,7 +43,7 @@ from handoff_tools.eval.parallel import EpisodeSpec, default_workers, run_jobs
 
 CSV_FIELDS = (["id", "set", "index"] + [f"target_{w}_{a}" for w in ("l", "r") for a in "xyz"] +
               [f"reached_{w}_{a}" for w in ("l", "r") for a in "xyz"] +
-              ["max_err_l", "max_err_r", "mean_err_l", "mean_err_r", "fell", "drift", "feasible"])
+              ["max_err_l", "max_err_r", "mean_err_l", "mean_err_r", "fell", "drift", "feasible", "stopped_s"])
 
 
 class WorkspaceError(RuntimeError):
@@ -62,6 +62,9 @@ class WorkspaceProtocol:
     tolerance_m: float = metrics.WRIST_TOLERANCE_M
     drift_limit_m: float = metrics.DRIFT_LIMIT_M
     pairing: str = "mirrored"
+    target_ramp_s: float = 0.0     # 0 = the paper's instant switch; > 0: linear ramp from the hold (inside settle)
+    early_stop: bool = True        # end a trial once it cannot be feasible (same verdict, ~2x faster)
+    early_stop_chunk_s: float = 0.5
     hull_points: str = "targets_feasible"
     combine: str = "pooled"
 
@@ -72,6 +75,8 @@ class WorkspaceProtocol:
             raise WorkspaceError(f"hull_points: targets_feasible or reached_feasible, got {self.hull_points}")
         if self.combine not in ("pooled", "split"):
             raise WorkspaceError(f"combine: pooled or split, got {self.combine}")
+        if not 0.0 <= self.target_ramp_s <= self.settle_s:
+            raise WorkspaceError(f"target_ramp_s must lie in [0, settle_s], got {self.target_ramp_s}")
 
     def trial_fingerprint(self) -> dict:
         """What a trial's result depends on (resume refuses a directory made otherwise)."""
@@ -97,21 +102,68 @@ def sample_targets(protocol: WorkspaceProtocol) -> list[tuple[str, str, int, np.
 
 def workspace_trial(episode, trial_id: str, set_name: str, index: int, left, right,
                     protocol: WorkspaceProtocol) -> dict:
+    from handoff_tools.eval.episode import concat_traces
+
     left, right = np.asarray(left, float), np.asarray(right, float)
     episode.stand_up()
     hold = episode.hold
     episode.set_command(np.concatenate([[0.0, 0.0, 0.0], hold[3:]]))
     warm = episode.run(protocol.warmup_s)
-    episode.set_command(np.concatenate([[0.0, 0.0, 0.0, hold[3]], left, right]))
-    settle = episode.run(protocol.settle_s)
-    meas = episode.run(protocol.measure_s)
-    err_l = np.linalg.norm(meas.wrist_left - left, axis=1)
-    err_r = np.linalg.norm(meas.wrist_right - right, axis=1)
     reference = warm.base_pos[-1, :2]
-    drift = metrics.horizontal_drift(np.vstack([settle.base_pos[:, :2], meas.base_pos[:, :2]]), reference)
-    fell = bool(warm.fell or settle.fell or meas.fell)
-    feasible = metrics.trial_feasible(err_l, err_r, fell, drift, protocol.tolerance_m, protocol.drift_limit_m)
-    rl, rr = meas.wrist_left.mean(axis=0), meas.wrist_right.mean(axis=0)
+    final = np.concatenate([[0.0, 0.0, 0.0, hold[3]], left, right])
+    command_at = None
+    if protocol.target_ramp_s > 0.0:
+        # Optional (not the paper's): the wrist targets move linearly from the hold to the
+        # sampled targets over the first `target_ramp_s` of the settle window.
+        start, t_switch, ramp = np.asarray(hold, float), episode.policy_time, protocol.target_ramp_s
+
+        def command_at(t):
+            a = min(1.0, max(0.0, (t - t_switch) / ramp))
+            return start + a * (final - start)
+        episode.set_command(command_at(t_switch))
+    else:
+        episode.set_command(final)
+
+    # Settle then measure, in chunks: with `early_stop` a trial ends at the first chunk
+    # after which it can no longer be feasible (fell, drift over the limit, or a wrist out
+    # of tolerance in the measurement window). Every criterion is a max over time, so the
+    # feasibility verdict is the same as a full-length run; only the diagnostic columns of
+    # an infeasible trial (max/mean errors, drift, reached) cover the time up to the stop.
+    chunk = protocol.early_stop_chunk_s if protocol.early_stop else max(protocol.settle_s, protocol.measure_s)
+    fell = warm.fell
+    settle_parts, meas_parts = [], []
+    drift, stopped = 0.0, None
+    phases = (("settle", protocol.settle_s, settle_parts), ("measure", protocol.measure_s, meas_parts))
+    for phase, duration, parts in phases:
+        left_s = duration
+        while left_s > 1e-9 and stopped is None:
+            d = min(chunk, left_s)
+            tr = episode.run(d, command_at=command_at if phase == "settle" else None)
+            left_s -= d
+            parts.append(tr)
+            fell = fell or tr.fell
+            drift = max(drift, metrics.horizontal_drift(tr.base_pos[:, :2], reference))
+            out_of_tol = phase == "measure" and bool(
+                np.any(np.linalg.norm(tr.wrist_left - left, axis=1) > protocol.tolerance_m) or
+                np.any(np.linalg.norm(tr.wrist_right - right, axis=1) > protocol.tolerance_m))
+            if protocol.early_stop and (fell or drift >= protocol.drift_limit_m or out_of_tol) and \
+                    (left_s > 1e-9 or phase == "settle"):
+                stopped = float(episode.policy_time - warm.t[-1])
+        if phase == "settle" and command_at is not None:
+            episode.set_command(final)
+        if stopped is not None:
+            break
+    if meas_parts:
+        meas = concat_traces(meas_parts)
+        err_l = np.linalg.norm(meas.wrist_left - left, axis=1)
+        err_r = np.linalg.norm(meas.wrist_right - right, axis=1)
+        rl, rr = meas.wrist_left.mean(axis=0), meas.wrist_right.mean(axis=0)
+    else:
+        # Stopped during settle: no measured samples (the trial is infeasible).
+        err_l = err_r = np.array([np.nan])
+        rl = rr = np.full(3, np.nan)
+    feasible = stopped is None and metrics.trial_feasible(err_l, err_r, fell, drift, protocol.tolerance_m,
+                                                          protocol.drift_limit_m)
     row = {"id": trial_id, "set": set_name, "index": index}
     for w, p in (("l", left), ("r", right)):
         for a, v in zip("xyz", p):
@@ -119,8 +171,9 @@ def workspace_trial(episode, trial_id: str, set_name: str, index: int, left, rig
     for w, p in (("l", rl), ("r", rr)):
         for a, v in zip("xyz", p):
             row[f"reached_{w}_{a}"] = float(v)
-    row.update(max_err_l=float(err_l.max()), max_err_r=float(err_r.max()), mean_err_l=float(err_l.mean()),
-               mean_err_r=float(err_r.mean()), fell=int(fell), drift=float(drift), feasible=int(feasible))
+    row.update(max_err_l=float(np.max(err_l)), max_err_r=float(np.max(err_r)), mean_err_l=float(np.mean(err_l)),
+               mean_err_r=float(np.mean(err_r)), fell=int(fell), drift=float(drift), feasible=int(feasible),
+               stopped_s=float("nan") if stopped is None else stopped)
     return row
 
 
@@ -133,7 +186,9 @@ def read_trials(csv_path: Path) -> list[dict]:
             if r.get("feasible") in (None, ""):
                 continue            # a line cut short by an interrupted run
             for k in CSV_FIELDS:
-                if k not in ("id", "set"):
+                if k == "stopped_s" and k not in r:
+                    r[k] = float("nan")      # written before the column existed
+                elif k not in ("id", "set"):
                     r[k] = int(r[k]) if k in ("index", "fell", "feasible") else float(r[k])
             rows.append(r)
     return rows
@@ -171,13 +226,18 @@ def score(rows: list[dict], protocol: WorkspaceProtocol) -> dict:
 
 
 def run_workspace(policy: str, out_dir, adapter: str = "none", protocol: WorkspaceProtocol | None = None,
-                  workers: int | None = None, quiet: bool = False, plot: bool = True, fresh: bool = False) -> dict:
+                  workers: int | None = None, quiet: bool = False, plot: bool = True, fresh: bool = False,
+                  ik_lowpass_tau_s: float = 0.0, score_only: bool = False) -> dict:
+    """Run the trials not yet in `out_dir` (resumable), then score. `score_only`: run
+    nothing, score what the CSV holds (a partial run is labelled `complete: false`)."""
     protocol = protocol or WorkspaceProtocol()
     protocol.validate()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     csv_path, cfg_path = out / "workspace_trials.csv", out / "workspace_run.json"
     run_id = {"policy": policy, "adapter": adapter, "trial_protocol": protocol.trial_fingerprint()}
+    if ik_lowpass_tau_s:
+        run_id["ik_lowpass_tau_s"] = ik_lowpass_tau_s
     if fresh:
         csv_path.unlink(missing_ok=True)
     if csv_path.is_file() and cfg_path.is_file():
@@ -189,6 +249,8 @@ def run_workspace(policy: str, out_dir, adapter: str = "none", protocol: Workspa
     targets = sample_targets(protocol)
     done = {r["id"] for r in read_trials(csv_path)}
     todo = [(tid, s, i, l.tolist(), r.tolist(), protocol) for tid, s, i, l, r in targets if tid not in done]
+    if score_only:
+        todo = []
     if not quiet and done:
         print(f"[workspace] resuming: {len(done)} trials done, {len(todo)} to run")
     new_file = not csv_path.is_file() or csv_path.stat().st_size == 0
@@ -196,7 +258,7 @@ def run_workspace(policy: str, out_dir, adapter: str = "none", protocol: Workspa
         writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
         if new_file:
             writer.writeheader()
-        for row in run_jobs(EpisodeSpec(policy=policy, adapter=adapter), workspace_trial, todo,
+        for row in run_jobs(EpisodeSpec(policy=policy, adapter=adapter, ik_lowpass_tau_s=ik_lowpass_tau_s), workspace_trial, todo,
                             workers or default_workers(), "workspace", quiet):
             writer.writerow(row)
             f.flush()
@@ -205,9 +267,17 @@ def run_workspace(policy: str, out_dir, adapter: str = "none", protocol: Workspa
     rows = sorted([r for r in read_trials(csv_path) if r["id"] in wanted], key=lambda r: r["id"])
     s = score(rows, protocol)
     hull_points = s.pop("_hull_points")
-    report = {"policy": policy, "adapter": adapter, **s, "protocol": asdict(protocol),
+    report = {"policy": policy, "adapter": adapter, **s, "complete": len(rows) == len(targets),
+              "trials_expected": len(targets), "protocol": asdict(protocol),
+              "ik_lowpass_tau_s": ik_lowpass_tau_s,
               "choices": {
-                  "pairing": protocol.pairing, "hull_points": protocol.hull_points, "combine": protocol.combine,
+                  "pairing": protocol.pairing,
+                  "target_switch": ("instant (paper)" if protocol.target_ramp_s == 0 else
+                                    f"linear ramp from the hold over {protocol.target_ramp_s} s of settle"),
+                  "early_stop": ("a trial ends once it cannot be feasible (verdict unchanged; an infeasible "
+                                 "trial's error/drift columns cover the time until the stop, stopped_s)"
+                                 if protocol.early_stop else "off: every trial runs to the end"),
+                  "hull_points": protocol.hull_points, "combine": protocol.combine,
                   "forward": "per wrist point (x >= 0 of the target), flagged with its trial's feasibility",
                   "drift": "max pelvis horizontal distance from its position when the targets were applied, "
                            "over settle + measurement",

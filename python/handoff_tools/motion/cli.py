@@ -1,8 +1,15 @@
-"""`handoff motion ...`: synth, filter, inspect for canonical (mjlab npz) clips.
+"""`handoff motion ...`: convert, inspect, synth, retarget, filter, render, manifest.
 
+  handoff motion convert IN --out OUT.npz [--from FMT] [--to FMT] [--fps F] [--quat-order xyzw|wxyz]
   handoff motion synth squat|reach|squat_reach --out F.npz
-  handoff motion filter IN.npz --out OUT.npz [--report R.json] [--plot P.png] [--delta D] [--h-tgt H]
-  handoff motion inspect F.npz
+  handoff motion retarget getup_faceup|getup_facedown|PATH.txt --out F.npz [--fps 50] [--info J.json]
+  handoff motion filter IN --out OUT.npz [--report R.json] [--plot P.png] [--delta D] [--h-tgt H]
+  handoff motion inspect IN
+  handoff motion render IN --out-dir DIR [--frames N] [--after FILTERED.npz]
+  handoff motion manifest [--out config/motion/manifest.yaml]
+
+IN is any supported file (formats.py: mjlab/holosoma npz, LAFAN1 CSV, BONES-SEED CSV, GMR pkl;
+auto-detected) or `source:<id>` from an installed package (sources.py, e.g. source:holosoma/box_lift).
 """
 
 from __future__ import annotations
@@ -66,12 +73,22 @@ def cmd_synth(args) -> int:
     return 0
 
 
+def _load(args):
+    from handoff_tools.motion.sources import load_any
+
+    kw = {}
+    for k in ("fmt", "fps", "quat_order"):
+        if getattr(args, k, None) is not None:
+            kw[k] = getattr(args, k)
+    return load_any(args.input, **kw)
+
+
 def cmd_filter(args) -> int:
-    from handoff_tools.motion.clip import ClipError, load_npz, save_npz
+    from handoff_tools.motion.clip import ClipError, save_npz
     from handoff_tools.motion.cop_filter import CopFilter
 
     try:
-        clip = load_npz(args.input)
+        clip = _load(args)
     except ClipError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -92,11 +109,11 @@ def cmd_filter(args) -> int:
 
 
 def cmd_inspect(args) -> int:
-    from handoff_tools.motion.clip import ClipError, load_npz
+    from handoff_tools.motion.clip import ClipError
     from handoff_tools.motion.cop_filter import CopFilter
 
     try:
-        clip = load_npz(args.input)
+        clip = _load(args)
     except ClipError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -113,8 +130,73 @@ def cmd_inspect(args) -> int:
     return 0
 
 
+def cmd_convert(args) -> int:
+    from handoff_tools.motion import formats
+    from handoff_tools.motion.clip import ClipError
+
+    try:
+        clip = _load(args)
+        formats.save(clip, args.out, args.to)
+    except ClipError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{args.input} -> {args.out} ({args.to}): {clip.num_frames} frames at {clip.fps:g} fps, "
+          f"{clip.num_frames / clip.fps:.2f} s")
+    return 0
+
+
+def cmd_retarget(args) -> int:
+    from handoff_tools.motion.clip import save_npz
+    from handoff_tools.motion.retarget import deepmimic_clip_path, retarget_deepmimic
+
+    src = Path(args.source) if Path(args.source).is_file() else deepmimic_clip_path(args.source)
+    if not src.is_file():
+        print(f"error: {args.source}: neither a file nor a DeepMimic clip in pybullet_data ({src})", file=sys.stderr)
+        return 2
+    clip, info = retarget_deepmimic(src, fps=args.fps, return_info=True)
+    save_npz(clip, args.out)
+    if args.info:
+        Path(args.info).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.info).write_text(json.dumps(info, indent=2) + "\n")
+    print(f"{src.name} -> {args.out}: {clip.num_frames} frames at {clip.fps:g} fps, scale {info['scale']:.3f}, "
+          f"mean keypoint error {json.dumps({k: round(v, 3) for k, v in info['mean_keypoint_error_m'].items()})}")
+    return 0
+
+
+def cmd_render(args) -> int:
+    from handoff_tools.motion import formats
+    from handoff_tools.motion.clip import ClipError
+    from handoff_tools.motion.cop_filter import CopFilter
+    from handoff_tools.motion.render import plot_clip, render_frames
+
+    try:
+        clip = _load(args)
+        after = formats.load(args.after) if args.after else None
+    except ClipError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.out_dir)
+    filt = CopFilter(_config(args))
+    frames = render_frames(after or clip, out, count=args.frames, width=args.width, height=args.height)
+    hb = filt.clip_h(clip)
+    ha = filt.clip_h(after) if after is not None else None
+    plot = plot_clip(out / "timeline.png", clip.fps, clip.root_pos[:, 2], hb, ha, filt.cfg.h_tgt,
+                     filt.cfg.squat_height, filt.squat_segments(clip), title=f"{args.input}  (delta {filt.cfg.delta:g} m)")
+    print(f"wrote {len(frames)} frames and {plot} under {out}")
+    return 0
+
+
+def cmd_manifest(args) -> int:
+    from handoff_tools.motion.sources import manifest, write_manifest
+
+    path = write_manifest(args.out)
+    print(f"wrote {path}: {len(manifest())} sources")
+    return 0
+
+
 def add_motion_parser(subparsers) -> argparse.ArgumentParser:
-    motion = subparsers.add_parser("motion", help="motion clips: synth, filter, inspect")
+    motion = subparsers.add_parser("motion", help="motion clips: convert, inspect, synth, retarget, filter, "
+                                                  "render, manifest")
     sub = motion.add_subparsers(dest="motion_command", required=True)
 
     def common(p):
@@ -129,15 +211,54 @@ def add_motion_parser(subparsers) -> argparse.ArgumentParser:
     s.add_argument("--fps", type=float, default=50.0)
     s.set_defaults(motion_func=cmd_synth)
 
+    def source(p):
+        from handoff_tools.motion.formats import FORMATS
+
+        p.add_argument("input", metavar="IN", help="a motion file (any supported format) or source:<id>")
+        p.add_argument("--from", dest="fmt", choices=FORMATS, default=None, help="input format (default: detect)")
+        p.add_argument("--fps", type=float, default=None, help="frame rate for CSV inputs (default 30 / 120)")
+        p.add_argument("--quat-order", dest="quat_order", choices=("xyzw", "wxyz"), default=None,
+                       help="GMR pkl root_rot order (default: detect from standing frames)")
+
+    from handoff_tools.motion.formats import FORMATS
+
+    c = sub.add_parser("convert", help="any supported format -> canonical mjlab npz (or --to another)")
+    source(c)
+    c.add_argument("--out", required=True)
+    c.add_argument("--to", choices=FORMATS, default="mjlab")
+    c.set_defaults(motion_func=cmd_convert)
+
+    r = sub.add_parser("retarget", help="DeepMimic humanoid clip (pybullet_data) -> G1 by keypoint IK")
+    r.add_argument("source", help="getup_faceup, getup_facedown, ... or a humanoid3d_*.txt path")
+    r.add_argument("--out", required=True)
+    r.add_argument("--fps", type=float, default=50.0)
+    r.add_argument("--info", default=None, help="JSON with scale and keypoint errors")
+    r.set_defaults(motion_func=cmd_retarget)
+
+    d = sub.add_parser("render", help="PNG frames (MuJoCo offscreen) and a root-height / CoM-margin plot")
+    source(d)
+    d.add_argument("--out-dir", dest="out_dir", required=True)
+    d.add_argument("--frames", type=int, default=4)
+    d.add_argument("--width", type=int, default=320)
+    d.add_argument("--height", type=int, default=240)
+    d.add_argument("--after", default=None, help="the filtered clip: plot h before/after, render it")
+    d.add_argument("--delta", type=float, default=None)
+    d.add_argument("--h-tgt", dest="h_tgt", type=float, default=None)
+    d.set_defaults(motion_func=cmd_render)
+
+    mf = sub.add_parser("manifest", help="write the dataset manifest of installed motion sources")
+    mf.add_argument("--out", default=str(Path(__file__).resolve().parents[3] / "config" / "motion" / "manifest.yaml"))
+    mf.set_defaults(motion_func=cmd_manifest)
+
     f = sub.add_parser("filter", help="CoP-feasibility filter (appendix C.1)")
-    f.add_argument("input", metavar="IN")
+    source(f)
     f.add_argument("--out", required=True)
     f.add_argument("--report", default=None)
     common(f)
     f.set_defaults(motion_func=cmd_filter)
 
     i = sub.add_parser("inspect", help="summary of a clip")
-    i.add_argument("input", metavar="FILE")
+    source(i)
     common(i)
     i.set_defaults(motion_func=cmd_inspect)
     return motion

@@ -31,6 +31,9 @@ class TrainCfg:
     seed: int = 42
     teacher_std: float = 0.5
     kl_anneal_updates: int = 60_000
+    ablation: str | None = None        # a Table 1a row (handoff_training.ablations); distill = "ablation"
+    stability: bool = False            # B.5 stability stack on this policy's rewards
+    wbc_teacher: str | None = None     # teacher-wbc checkpoint (model_N.pt) for distillation
     ppo: PpoCfg = field(default_factory=PpoCfg)
 
 

@@ -30,12 +30,19 @@ def _make_env(cfg: TrainCfg, device: str):
     if cfg.task != "student":
         raise SystemExit(f"task '{cfg.task}' is not implemented yet (available: student)")
     env_cfg = student_env_cfg(cfg.ppo.num_envs)
+    if cfg.ablation:
+        from handoff_training.ablations import apply_to_student_env, resolve
+        apply_to_student_env(env_cfg, resolve(cfg.ablation))
+    elif cfg.stability:
+        from handoff_training.rewards.stability import add_stability_rewards
+        add_stability_rewards(env_cfg)
     env_cfg.seed = cfg.seed
     return RslRlVecEnvWrapper(ManagerBasedRlEnv(cfg=env_cfg, device=device))
 
 
 class Trainer:
-    def __init__(self, cfg: TrainCfg, out: str | Path, device: str = "cpu", resume: bool = False) -> None:
+    def __init__(self, cfg: TrainCfg, out: str | Path, device: str = "cpu", resume: bool = False,
+                 teacher_checkpoints: dict[str, str] | None = None) -> None:
         from torch.utils.tensorboard import SummaryWriter
 
         from handoff_training.tasks.student_env import JOINT_NAMES, proprio
@@ -48,14 +55,19 @@ class Trainer:
         self.proprio = proprio
         base = self.env.unwrapped
         obs = self.env.get_observations()
-        self.actor = StudentActor(StudentCfg()).to(device)
+        from handoff_training.teachers.checkpoint_teacher import CheckpointTeacher, loco_recovery_distillation_cfg
+        if cfg.ablation:
+            from handoff_training.ablations import distillation_cfg, resolve
+            dcfg = distillation_cfg(resolve(cfg.ablation), cfg.kl_anneal_updates)
+        else:
+            dcfg = {"walker": walker_distillation_cfg, "handoff": handoff_distillation_cfg,
+                    "loco-recovery": loco_recovery_distillation_cfg}[cfg.distill](cfg.kl_anneal_updates)
+        self.actor = StudentActor(StudentCfg(num_experts=dcfg.num_experts)).to(device)
         assert obs["actor"].shape[1] == self.actor.cfg.obs_dim, obs["actor"].shape
         self.critic = Critic(obs["critic"].shape[1]).to(device)
         self.opt = torch.optim.Adam(list(self.actor.parameters()) + list(self.critic.parameters()),
                                     lr=cfg.ppo.learning_rate)
         self.lr = cfg.ppo.learning_rate
-        dcfg = {"walker": walker_distillation_cfg, "handoff": handoff_distillation_cfg}[cfg.distill](
-            cfg.kl_anneal_updates)
         self.distill = DistillationLoss(dcfg)
         term = base.action_manager.get_term("joint_pos")
         scale = torch.as_tensor(term._scale, dtype=torch.float32).reshape(-1)
@@ -63,8 +75,14 @@ class Trainer:
         offset = torch.as_tensor(term._offset, dtype=torch.float32)
         offset = offset[0] if offset.dim() > 1 else offset.expand(len(JOINT_NAMES))
         self.teachers = {}
+        from handoff_training.tasks.wbc_env import WbcTeacher, is_wbc_checkpoint
+        wbc_ckpt = cfg.wbc_teacher or (teacher_checkpoints or {}).get("wbc")
         for tc in dcfg.teachers:
-            if tc.name == "loco":
+            if tc.name == "wbc" and wbc_ckpt and is_wbc_checkpoint(wbc_ckpt):   # handoff train teacher-wbc
+                self.teachers["wbc"] = WbcTeacher(wbc_ckpt, base.num_envs, device)
+            elif tc.name in (teacher_checkpoints or {}):   # a trained teacher (handoff train teacher-*)
+                self.teachers[tc.name] = CheckpointTeacher(teacher_checkpoints[tc.name], base, device)
+            elif tc.name == "loco":
                 self.teachers["loco"] = OnnxTeacher(OnnxTeacherCfg(std=cfg.teacher_std), base.num_envs,
                                                     scale.cpu(), offset.cpu(), JOINT_NAMES, device)
             else:

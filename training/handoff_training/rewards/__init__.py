@@ -1,0 +1,1 @@
+"""Reward stacks shared by the HANDOFF tasks (stability stack of appendix B.5)."""
