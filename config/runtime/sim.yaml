@@ -10,9 +10,53 @@ controller:
   auto_policy_after_stand_up: true
   damping_kd_scale: 1.0
   safety:
-    max_tilt_rad: 1.0
-    joint_velocity_factor: 1.5
-    state_timeout_s: 0.05
+    # The fault monitor (runtime/safety/fault_monitor.hpp): each check's threshold and,
+    # under `reactions`, what it does to a robot standing up or walking:
+    #   hold = stand at the default pose with the tracker (no automatic return to POLICY;
+    #          the operator sends `policy` once the fault has cleared), damp = DAMP,
+    #   passive = PASSIVE, off = check disabled, hold_policy (command_stale only) = keep
+    #   walking on the contract's hold command. non_finite always damps.
+    # An active damp/passive fault refuses `start`; any active fault refuses `policy`.
+    max_tilt_rad: 1.0               # orientation: IMU z axis vs world up
+    joint_velocity_factor: 1.5      # |dq| > factor * velocity_limit
+    state_timeout_s: 0.05           # stale state: older than this at the update
+    lost_connection_s: 0.1          # no new robot state (tick and time unchanged)
+    max_angular_velocity_rad_s: 10.0   # |IMU gyro|
+    # Motor temperature / fault codes / battery need a link that reports them: the
+    # G1's LowState does (DDS); the sim bridge's LCM robot_state_t does not, so over
+    # LCM those checks are off (the runtime logs which inputs are monitored).
+    motor_temperature_limit_c: 90.0    # hottest motor (winding or casing)
+    motor_temperature_hysteresis_c: 10.0   # clears below limit - hysteresis
+    motor_fault_mask: 0xFFFFFFFF    # MotorState.motorstate bits treated as faults
+    battery_min_voltage_v: 0.0             # lowest motor supply voltage; 0 = off
+    command_stale_s: 2.0            # planner silent this long (armed by its first command)
+    loop_overruns_in_a_row: 10      # ticks in a row with missed deadlines
+    reactions:
+      orientation: damp
+      joint_velocity: damp
+      angular_velocity: damp
+      stale_state: damp
+      lost_connection: damp
+      motor_temperature: hold
+      motor_fault: damp
+      battery: hold
+      # The planner stopped: stand still, do not fall limp. hold_policy keeps the
+      # policy on the contract's hold command (zero velocity); `hold` (the tracker's
+      # static stand) entered mid-stride falls over in the sim once the band is off.
+      command_stale: hold_policy
+      crc_failures: damp            # transport.dds.crc_failure_limit in a row
+      loop_overruns: damp
+      link_error: damp              # robot variant changed, another rt/lowcmd writer
+  # The G1's wireless remote (LowState.wireless_remote; DDS links only, LCM states carry
+  # none): buttons -> operator requests, edge-triggered. Buttons: R1 L1 start select R2
+  # L2 F1 F2 A B X Y up right down left. policy must be a two-button chord; no button
+  # may serve two actions; damp is the remote's e-stop (latched until reset).
+  remote:
+    enabled: false
+    stand: [start]        # PASSIVE -> STAND_UP, POLICY -> STAND_UP (hold the pose)
+    policy: [L1, A]       # STAND_UP (done) -> POLICY
+    damp: [B]             # e-stop
+    reset: [select]       # DAMP -> PASSIVE
   # Deploy-time CoP filter (paper C.1): projects the policy's target change so the
   # static CoM stays delta inside the support box; only in double support and
   # quasi-static (see runtime/filter/cop_filter.hpp for the gate).

@@ -4,6 +4,7 @@
   handoff sim --policy NAME --duration S --command VX,VY,WZ ...   sim-in-the-loop run
   handoff demo                             the `make demo` run (out/demo/)
   handoff log report FILE.lcmlog [--out report.json]   recompute a run report from a log
+  handoff log summary|plot FILE.lcmlog     latency, overruns, drops, faults; velocity/timing plots
   handoff eval velocity|workspace|report|throughput ...   the paper's evaluation protocol
 """
 
@@ -154,6 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("log", metavar="FILE.lcmlog")
     report.add_argument("--out", default=None, help="write the JSON (and a .png plot) here instead of printing")
     report.add_argument("--runtime-config", default=str(DEFAULT_RUNTIME_CONFIG), help="for the topic names")
+    __import__("handoff_tools.log.cli", fromlist=["cli"]).add_log_commands(log, str(DEFAULT_RUNTIME_CONFIG))
     __import__("handoff_tools.motion.cli", fromlist=["cli"]).add_motion_parser(sub)  # handoff motion ...
     sys.path.append(str(REPO_ROOT / "training"))  # handoff train / export (training/handoff_training/cli.py)
     __import__("handoff_training.cli", fromlist=["cli"]).add_parsers(sub)
@@ -171,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.subcommand == "demo":
         return cmd_demo(args, argv)
     if args.subcommand == "log":
-        return cmd_log_report(args)
+        return args.log_func(args) if hasattr(args, "log_func") else cmd_log_report(args)
     if args.subcommand == "motion":
         return args.motion_func(args)
     if args.subcommand in ("train", "export"):

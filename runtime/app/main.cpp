@@ -32,6 +32,8 @@
 #include "common/yaml_fields.hpp"
 #include "controller/controller.hpp"
 #include "loop/rate_loop.hpp"
+#include "service.hpp"
+#include "service_log.hpp"
 #include "transport/lcm/lcm_link.hpp"
 #if HANDOFF_WITH_DDS
 #include "transport/dds/dds_link.hpp"
@@ -42,13 +44,10 @@ namespace {
 using handoff::lcm_transport::LcmLink;
 using handoff::lcm_transport::LcmTopics;
 
-std::atomic<bool> g_stop_requested{false};
-std::atomic<int> g_stop_signal{0};
-
-void on_signal(int signal_number) {
-  g_stop_signal.store(signal_number);
-  g_stop_requested.store(true);
-}
+// SIGINT/SIGTERM set these (service.cpp); SIGHUP asks for a reload between ticks.
+using handoff::service::g_stop_requested;
+using handoff::service::g_stop_signal;
+using handoff::service::Service;
 
 struct Options {
   std::string config_path;
@@ -61,13 +60,18 @@ struct Options {
   bool lockstep_command = false;
   double duration_s = 0.0;  // 0 = until stopped
   bool auto_start = false;
+  // Bench mode: LowState received -> LowCmd sent latency and writer period, as JSON.
+  std::string latency_out;
 };
 
 void print_usage(FILE* out) {
   std::fprintf(out,
                "usage: handoff-runtime --config RUNTIME_YAML [--policy PATH] [--robot PATH] [--lcm-url URL]\n"
-               "                       [--lockstep [--lockstep-command]] [--duration S] [--auto-start]\n"
-               "  Paths in the YAML are relative to the current directory (the repo root).\n");
+               "                       [--lockstep [--lockstep-command]] [--duration S] [--auto-start] [--latency-out FILE.json]\n"
+               "  Paths in the YAML are relative to the current directory (the repo root).\n"
+               "  Signals: SIGINT/SIGTERM damp and stop; SIGHUP reloads controller.command_timeout_s,\n"
+               "  controller.command_decay_s, log.level and log.status_interval_s (the rest needs a restart).\n"
+               "  Under systemd (Type=notify): READY=1 once the robot link is up, WATCHDOG=1 from the loop.\n");
 }
 
 bool parse_args(int argc, char** argv, Options* options) {
@@ -75,7 +79,7 @@ bool parse_args(int argc, char** argv, Options* options) {
     const std::string arg = argv[i];
     auto value = [&](const char* name) -> const char* {
       if (i + 1 >= argc) {
-        std::fprintf(stderr, "[runtime] %s needs a value\n", name);
+        HLOG_ERR("%s needs a value", name);
         return nullptr;
       }
       return argv[++i];
@@ -102,9 +106,13 @@ bool parse_args(int argc, char** argv, Options* options) {
       char* end = nullptr;
       options->duration_s = std::strtod(v, &end);
       if (end == v || *end != '\0' || !(options->duration_s >= 0.0)) {
-        std::fprintf(stderr, "[runtime] --duration needs a non-negative number of seconds, got '%s'\n", v);
+        HLOG_ERR("--duration needs a non-negative number of seconds, got '%s'", v);
         return false;
       }
+    } else if (arg == "--latency-out") {
+      const char* v = value("--latency-out");
+      if (!v) return false;
+      options->latency_out = v;
     } else if (arg == "--lockstep") {
       options->lockstep = options->lockstep_flag = true;
     } else if (arg == "--lockstep-command") {
@@ -115,12 +123,12 @@ bool parse_args(int argc, char** argv, Options* options) {
       print_usage(stdout);
       std::exit(0);
     } else {
-      std::fprintf(stderr, "[runtime] unknown argument '%s'\n", arg.c_str());
+      HLOG_ERR("unknown argument '%s'", arg.c_str());
       return false;
     }
   }
   if (options->config_path.empty()) {
-    std::fprintf(stderr, "[runtime] --config is required\n");
+    HLOG_ERR("--config is required");
     return false;
   }
   return true;
@@ -242,9 +250,8 @@ class DdsRobotLink : public RobotLink {
     return n < 0 || m < 0 ? -1 : n + m;
   }
   const char* fault() override {
-    const auto& stats = dds_.stats();
     const int limit = dds_.config().crc_failure_limit;
-    if (stats.crc_failure_run >= limit) {
+    if (dds_.take_crc_failure_peak() >= limit) {  // a run that ended before this update counts
       if (!crc_reported_) {
         crc_reported_ = true;
         return "LowState CRC failures in a row (transport.dds.crc_failure_limit)";
@@ -290,11 +297,14 @@ class Runtime {
   // Publishes the tick's joint command and telemetry, then any safety transitions.
   void run_update(int64_t time_ns, int64_t period_ns, const handoff::RobotState& state) {
     if (const char* reason = robot_.fault()) {
-      std::fprintf(stderr, "[runtime] robot link fault: %s; damping\n", reason);
-      controller_.request(handoff::OperatorRequest::kDamp, time_ns, reason);
+      HLOG_WARN("robot link fault: %s; damping", reason);
+      // The fault monitor applies the configured reaction (controller.safety.reactions).
+      controller_.report_fault(std::strstr(reason, "CRC") ? handoff::FaultId::kCrcFailures : handoff::FaultId::kLinkError,
+                               reason, time_ns);
     }
     const handoff::JointCommand& command = controller_.update(time_ns, period_ns, state);
     robot_.publish_joint_command(command, state.tick);
+    if (latency) latency->command_sent(handoff::monotonic_ns());
     last_command_ = command;  // same sizes every tick: no allocation
     link_.publish_telemetry(controller_.telemetry(), controller_.command_stats());
     publish_events();
@@ -303,8 +313,12 @@ class Runtime {
   void publish_events() {
     handoff::SafetyEvent event;
     while (controller_.pop_event(&event)) {
-      std::fprintf(stderr, "[runtime] %s -> %s (%s)\n", handoff::to_string(event.from), handoff::to_string(event.to),
-                   event.reason.c_str());
+      // Into DAMP/PASSIVE from an active mode is a warning in the journal.
+      const bool to_safe = event.to == handoff::SafetyMode::kDamp || event.to == handoff::SafetyMode::kPassive;
+      handoff::service::logf(to_safe && event.from != event.to ? handoff::service::Level::kWarning
+                                                               : handoff::service::Level::kNotice,
+                             "%s -> %s (%s) event=safety tick=%lld", handoff::to_string(event.from),
+                             handoff::to_string(event.to), event.reason.c_str(), static_cast<long long>(event.tick));
       link_.publish_safety_event(event);
     }
   }
@@ -315,7 +329,7 @@ class Runtime {
       controller_.request(request, now_ns, "operator " + message.request);
       publish_events();
     } else if (!is_sim_only(message.request)) {
-      std::fprintf(stderr, "[runtime] ignored unknown operator request '%s'\n", message.request.c_str());
+      HLOG_WARN("ignored unknown operator request '%s'", message.request.c_str());
     }
   }
 
@@ -326,6 +340,7 @@ class Runtime {
   handoff::RobotState& latest_state() { return latest_state_; }
   const handoff::JointCommand& last_command() const { return last_command_; }
   bool have_state = false;
+  handoff::service::LatencyRecorder* latency = nullptr;  // --latency-out only
 
  private:
   static bool is_sim_only(const std::string& request) {
@@ -344,9 +359,9 @@ class Runtime {
 constexpr int kShutdownDampingTicks = 10;
 
 int run_free(handoff::Controller& controller, LcmLink& link, RobotLink& robot, Runtime& runtime,
-             const Options& options, const RuntimeFile& file) {
+             const Options& options, const RuntimeFile& file, Service& service) {
   const double rate_hz = controller.config().tracker_rate_hz;
-  handoff::apply_realtime(file.realtime, "[runtime]");
+  handoff::apply_realtime(file.realtime, "<5>[runtime]");  // the library prints; notice priority
   handoff::RateLoop loop(rate_hz);
 
   // A real link's clock is not ours: states are restamped with the local receive
@@ -358,9 +373,12 @@ int run_free(handoff::Controller& controller, LcmLink& link, RobotLink& robot, R
     std::copy(state.q.begin(), state.q.end(), latest.q.begin());
     std::copy(state.dq.begin(), state.dq.end(), latest.dq.begin());
     std::copy(state.tau.begin(), state.tau.end(), latest.tau.begin());
+    latest.health = state.health;  // same sizes every time: no allocation after the first
     latest.time_ns = handoff::monotonic_ns();
+    if (runtime.latency) runtime.latency->state_received(latest.time_ns);
     if (!runtime.have_state) {
-      std::fprintf(stderr, "[runtime] first robot state (tick %lld)\n", static_cast<long long>(state.tick));
+      HLOG_INFO("first robot state (tick %lld)", static_cast<long long>(state.tick));
+      service.link_up("robot link up on " + robot.name() + ", free-running");
     }
     runtime.have_state = true;
   });
@@ -378,7 +396,7 @@ int run_free(handoff::Controller& controller, LcmLink& link, RobotLink& robot, R
     controller.request(handoff::OperatorRequest::kStart, start_ns, "operator start");
     runtime.publish_events();
   }
-  std::fprintf(stderr, "[runtime] free-running at %.0f Hz, LCM %s, robot states on %s\n", rate_hz,
+  HLOG_INFO("free-running at %.0f Hz, LCM %s, robot states on %s", rate_hz,
                options.lcm_url ? options.lcm_url->c_str() : file.lcm_url.c_str(), robot.name().c_str());
 
   const int64_t duration_ns = static_cast<int64_t>(options.duration_s * 1e9);
@@ -388,19 +406,21 @@ int run_free(handoff::Controller& controller, LcmLink& link, RobotLink& robot, R
     const handoff::RateLoop::Tick tick = loop.wait();
     for (int i = 0; i < tick.missed_deadlines; ++i) controller.add_overrun();
     if (robot.handle_pending() < 0 && !g_stop_requested.load()) {
-      std::fprintf(stderr, "[runtime] receive failed; damping and exiting\n");
+      HLOG_ERR("receive failed; damping and exiting");
       break;
     }
+    service.between_ticks(tick.time_ns, controller);
     // Until the link has spoken there is nothing to control or to answer.
     if (runtime.have_state) runtime.run_update(tick.time_ns, tick.period_ns, runtime.latest_state());
     if (duration_ns > 0 && tick.time_ns - start_ns >= duration_ns) break;
-    if (tick.time_ns - last_report_ns >= 10'000'000'000LL) {
-      std::fprintf(stderr, "[runtime] %s\n", loop.report().c_str());
+    if (service.status_interval_ns() > 0 && tick.time_ns - last_report_ns >= service.status_interval_ns()) {
+      HLOG_INFO("%s", loop.report().c_str());
       last_report_ns = tick.time_ns;
     }
   }
 
   const int64_t now_ns = handoff::monotonic_ns();
+  service.stopping();
   controller.request(handoff::OperatorRequest::kDamp, now_ns,
                      g_stop_signal.load() ? "shutdown (signal)" : "shutdown");
   runtime.publish_events();
@@ -413,9 +433,9 @@ int run_free(handoff::Controller& controller, LcmLink& link, RobotLink& robot, R
   }
   controller.deactivate();
   runtime.publish_events();
-  std::fprintf(stderr, "[runtime] %s\n", loop.report().c_str());
+  HLOG_INFO("%s", loop.report().c_str());
   const auto& stats = link.stats();
-  std::fprintf(stderr, "[runtime] stopped: %lld states, %lld commands, %lld operator requests, %lld dropped\n",
+  HLOG_NOTICE("stopped: %lld states, %lld commands, %lld operator requests, %lld dropped",
                static_cast<long long>(robot.states()), static_cast<long long>(stats.commands),
                static_cast<long long>(stats.operator_requests),
                static_cast<long long>(stats.dropped() + robot.dropped()));
@@ -427,7 +447,7 @@ int run_free(handoff::Controller& controller, LcmLink& link, RobotLink& robot, R
 constexpr int64_t kLockstepCommandWaitNs = 2'000'000'000LL;
 
 int run_lockstep(handoff::Controller& controller, LcmLink& link, RobotLink& robot, Runtime& runtime,
-                 const Options& options) {
+                 const Options& options, Service& service) {
   const int64_t period_ns = std::llround(1e9 / controller.config().tracker_rate_hz);
   int64_t last_tick = -1;
   int64_t last_time_ns = 0, first_time_ns = -1;
@@ -460,7 +480,9 @@ int run_lockstep(handoff::Controller& controller, LcmLink& link, RobotLink& robo
   // Controller time is the robot's clock here (no wall clock enters the run), so the
   // start time is taken from the first state.
   robot.on_robot_state([&](const handoff::RobotState& state) {
+    if (runtime.latency) runtime.latency->state_received(handoff::monotonic_ns());
     if (first_time_ns < 0) {
+      service.link_up("robot link up on " + robot.name() + ", lockstep");
       first_time_ns = state.time_ns;
       controller.activate(state.time_ns);
       runtime.publish_events();
@@ -468,7 +490,7 @@ int run_lockstep(handoff::Controller& controller, LcmLink& link, RobotLink& robo
         controller.request(handoff::OperatorRequest::kStart, state.time_ns, "operator start");
         runtime.publish_events();
       }
-      std::fprintf(stderr, "[runtime] lockstep: first robot state (tick %lld)%s\n", static_cast<long long>(state.tick),
+      HLOG_INFO("lockstep: first robot state (tick %lld)%s", static_cast<long long>(state.tick),
                    options.lockstep_command ? ", each state waits for its planner command" : "");
     }
     if (state.tick <= last_tick || (have_pending && state.tick == pending_state.tick)) {
@@ -492,23 +514,25 @@ int run_lockstep(handoff::Controller& controller, LcmLink& link, RobotLink& robo
     if (first_time_ns >= 0) runtime.on_operator(message, have_pending ? pending_state.time_ns : last_time_ns);
   });
 
-  std::fprintf(stderr, "[runtime] lockstep: waiting for %s\n", robot.name().c_str());
+  HLOG_INFO("lockstep: waiting for %s", robot.name().c_str());
   while (!stopping) {
     if (g_stop_requested.load()) stopping = true;
+    service.between_ticks(handoff::monotonic_ns(), controller);
     // A signal interrupting the wait shows up as an LCM error: not a failure then.
     if (!stopping && robot.handle(100) < 0 && !g_stop_requested.load()) {
-      std::fprintf(stderr, "[runtime] receive failed; exiting\n");
+      HLOG_ERR("receive failed; exiting");
       return 1;
     }
     if (have_pending && handoff::monotonic_ns() - pending_since_ns > kLockstepCommandWaitNs) {
       if (commands_missed++ == 0) {
-        std::fprintf(stderr, "[runtime] lockstep: no planner command for tick %lld within 2 s; going on without "
-                     "it (this run is not reproducible)\n", static_cast<long long>(pending_state.tick));
+        HLOG_WARN("lockstep: no planner command for tick %lld within 2 s; going on without "
+                "it (this run is not reproducible)", static_cast<long long>(pending_state.tick));
       }
       update_pending();
     }
   }
 
+  service.stopping();
   if (first_time_ns >= 0) {
     controller.request(handoff::OperatorRequest::kDamp, last_time_ns,
                        g_stop_signal.load() ? "shutdown (signal)" : "shutdown");
@@ -527,7 +551,7 @@ int run_lockstep(handoff::Controller& controller, LcmLink& link, RobotLink& robo
     controller.deactivate();
     runtime.publish_events();
   }
-  std::fprintf(stderr, "[runtime] lockstep stopped after %lld states (%lld dropped, %lld without their command)\n",
+  HLOG_NOTICE("lockstep stopped after %lld states (%lld dropped, %lld without their command)",
                static_cast<long long>(robot.states()),
                static_cast<long long>(link.stats().dropped() + robot.dropped()),
                static_cast<long long>(commands_missed));
@@ -543,6 +567,18 @@ int main(int argc, char** argv) {
     return 2;
   }
 
+  // SIGHUP's default action would kill us: handlers go in before anything slow.
+  handoff::service::install_signal_handlers();
+  Service service(options.config_path, options.robot_path, options.policy_path);
+  try {
+    // The whole file, before anything is opened: one line naming the file and field.
+    handoff::service::validate_runtime_file(options.config_path, options.robot_path, options.policy_path);
+    service.start(handoff::service::load_reloadable(options.config_path));
+  } catch (const std::exception& e) {
+    HLOG_ERR("configuration error: %s", e.what());
+    return 2;
+  }
+
   handoff::Controller controller;
   RuntimeFile file;
   LcmTopics topics;
@@ -555,13 +591,13 @@ int main(int argc, char** argv) {
     const handoff::ControllerConfig config = handoff::ControllerConfig::load(options.config_path);
     controller.configure(robot, contract, config);
   } catch (const handoff::ContractError& e) {
-    std::fprintf(stderr, "[runtime] policy contract error: %s\n", e.what());
+    HLOG_ERR("policy contract error: %s", e.what());
     return 2;
   } catch (const handoff::ConfigError& e) {
-    std::fprintf(stderr, "[runtime] configuration error: %s\n", e.what());
+    HLOG_ERR("configuration error: %s", e.what());
     return 2;
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "[runtime] cannot configure the controller: %s\n", e.what());
+    HLOG_ERR("cannot configure the controller: %s", e.what());
     return 2;
   }
   if (!options.lockstep_flag) options.lockstep = file.lockstep;
@@ -572,7 +608,7 @@ int main(int argc, char** argv) {
     link = std::make_unique<LcmLink>(url, topics, handoff::lcm_transport::LinkRole::kController,
                                      controller.robot().num_joints());
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "[runtime] %s\n", e.what());
+    HLOG_ERR("%s", e.what());
     return 1;
   }
 
@@ -587,12 +623,12 @@ int main(int argc, char** argv) {
                                                               controller.robot().num_joints());
       // Nothing is published before the robot is found, is the configured variant and
       // has no other controller.
-      dds->start_controller([](const std::string& line) { std::fprintf(stderr, "[runtime] dds: %s\n", line.c_str()); });
+      dds->start_controller([](const std::string& line) { HLOG_INFO("dds: %s", line.c_str()); });
     } catch (const handoff::ConfigError& e) {
-      std::fprintf(stderr, "[runtime] configuration error: %s\n", e.what());
+      HLOG_ERR("configuration error: %s", e.what());
       return 2;
     } catch (const DdsError& e) {
-      std::fprintf(stderr, "[runtime] DDS: %s\n", e.what());
+      HLOG_ERR("DDS: %s", e.what());
       return e.kind() == DdsError::Kind::kRefused ? 2 : 1;
     }
     robot = std::make_unique<DdsRobotLink>(*dds, *link, options.lockstep,
@@ -601,16 +637,21 @@ int main(int argc, char** argv) {
 #endif
   if (!robot) robot = std::make_unique<LcmRobotLink>(*link);
 
-  struct sigaction action {};
-  action.sa_handler = on_signal;
-  sigemptyset(&action.sa_mask);
-  sigaction(SIGINT, &action, nullptr);
-  sigaction(SIGTERM, &action, nullptr);
 
-  std::fprintf(stderr, "[runtime] robot %s, policy %s, %s over %s\n", controller.robot().name.c_str(),
+  HLOG_INFO("robot %s, policy %s, %s over %s", controller.robot().name.c_str(),
                controller.contract().name.c_str(), options.lockstep ? "lockstep" : "free-running",
                file.transport_kind.c_str());
   Runtime runtime(controller, *link, *robot);
-  return options.lockstep ? run_lockstep(controller, *link, *robot, runtime, options)
-                          : run_free(controller, *link, *robot, runtime, options, file);
+  std::unique_ptr<handoff::service::LatencyRecorder> latency;
+  if (!options.latency_out.empty()) {
+    latency = std::make_unique<handoff::service::LatencyRecorder>();
+    runtime.latency = latency.get();
+  }
+  const int rc = options.lockstep ? run_lockstep(controller, *link, *robot, runtime, options, service)
+                                  : run_free(controller, *link, *robot, runtime, options, file, service);
+  if (latency) {
+    HLOG_NOTICE("%s", latency->finish(options.latency_out, file.transport_kind, options.lockstep,
+                                      controller.config().tracker_rate_hz).c_str());
+  }
+  return rc;
 }

@@ -13,6 +13,11 @@ void CommandGate::configure(const CommandSpec& spec, double timeout_s, double de
   reset();
 }
 
+void CommandGate::set_timing(double timeout_s, double decay_s) {
+  timeout_ns_ = static_cast<int64_t>(std::llround(timeout_s * 1e9));
+  decay_ns_ = static_cast<int64_t>(std::llround(decay_s * 1e9));
+}
+
 void CommandGate::reset() {
   has_command_ = false;
   last_time_ns_ = 0;

@@ -14,6 +14,8 @@ namespace handoff {
 class CommandGate {
  public:
   void configure(const CommandSpec& spec, double timeout_s, double decay_s);
+  // New staleness timing without forgetting the last command (SIGHUP reload).
+  void set_timing(double timeout_s, double decay_s);
   // Forgets the last command: the hold command is used until one arrives.
   void reset();
 

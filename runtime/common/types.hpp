@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -24,11 +25,25 @@ struct ImuState {
   std::array<double, 3> accel{};                         // m/s^2, IMU frame
 };
 
+// What a link reports beyond the kinematics, for the fault monitor and the wireless
+// remote. Empty vectors / NaN / has_remote = false: the link does not report it (the
+// LCM robot_state_t carries none of it; the G1's LowState carries all).
+struct RobotHealth {
+  std::vector<double> motor_temperature;  // C per joint (hotter of winding and casing)
+  std::vector<uint32_t> motor_error;      // MotorState.motorstate bits per joint
+  double supply_voltage = std::numeric_limits<double>::quiet_NaN();  // lowest motor vol, V
+  bool has_remote = false;
+  uint16_t remote_buttons = 0;            // wireless_remote bytes 2..3
+
+  void resize_motors(int num_joints) { motor_temperature.assign(num_joints, 0.0); motor_error.assign(num_joints, 0u); }
+};
+
 struct RobotState {
   int64_t time_ns = 0;  // robot or sim clock
   int64_t tick = 0;     // sender's tick; lockstep replies echo it
   ImuState imu;
   std::vector<double> q, dq, tau;  // motor order
+  RobotHealth health;
 
   void resize(int num_joints) { q.assign(num_joints, 0.0); dq.assign(num_joints, 0.0); tau.assign(num_joints, 0.0); }
 };

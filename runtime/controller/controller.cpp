@@ -1,6 +1,7 @@
 #include "controller/controller.hpp"
 
 #include <chrono>
+#include <cstdio>
 #include <cmath>
 #include <exception>
 #include <stdexcept>
@@ -10,6 +11,8 @@
 #include "filter/cop_filter.hpp"
 #include "observation/observation_builder.hpp"
 #include "policy/policy_runner.hpp"
+#include "safety/fault_monitor.hpp"
+#include "safety/remote_map.hpp"
 #include "safety/safety_state_machine.hpp"
 #include "tracker/joint_tracker.hpp"
 
@@ -34,6 +37,13 @@ struct Controller::Impl {
   ActionProcessor action;
   JointTracker tracker;
   SafetyStateMachine safety;
+  FaultMonitor monitor;
+  RemoteMap remote;
+  RaisedFault raised;                               // reused: no allocation per fault
+  std::array<std::string, kRemoteActionCount> remote_reasons;  // "remote damp (B)"
+  bool command_seen = false;
+  int64_t last_command_ns = 0;
+  bool reported_inputs = false;
   CopFilter cop_filter;            // configured only when enabled
 
   int decimation = 1;
@@ -89,8 +99,32 @@ struct Controller::Impl {
     return true;
   }
 
+  void check_faults(int64_t time_ns, const RobotState& state) {
+    FaultInputs inputs;
+    inputs.now_ns = time_ns;
+    inputs.command_seen = command_seen;
+    inputs.last_command_ns = last_command_ns;
+    inputs.overruns_total = telemetry.overruns;
+    monitor.check(state, inputs);
+    while (monitor.pop_raised(&raised)) safety.apply_fault(raised.reaction, raised.reason, time_ns, tick);
+    safety.set_blocking(monitor.blocking_start(), monitor.blocking_policy());
+    if (!reported_inputs) {
+      reported_inputs = true;
+      std::fprintf(stderr, "[controller] fault monitor inputs: %s\n", monitor.inputs_report(state).c_str());
+    }
+  }
+
+  void check_remote(int64_t time_ns, const RobotState& state) {
+    if (!state.health.has_remote) return;
+    RemoteAction action;
+    if (!remote.update(state.health.remote_buttons, &action)) return;
+    safety.request(RemoteMap::request_for(action, safety.mode()), time_ns, remote_reasons[static_cast<int>(action)],
+                   tick);
+  }
+
   void step(int64_t time_ns, const RobotState& state) {
-    safety.check_state(state, time_ns, tick);
+    check_faults(time_ns, state);
+    check_remote(time_ns, state);
     const CommandVector& command = command_gate.current(time_ns);
     telemetry.command = command;
 
@@ -144,6 +178,15 @@ void Controller::configure(const RobotConfig& robot, const PolicyContract& contr
   next->action.configure(robot, contract);
   next->tracker.configure(robot, contract, config.stand_up_duration_s, config.damping_kd_scale);
   next->safety.configure(robot, config.safety);
+  next->monitor.configure(robot, config.safety);
+  const std::string remote_problem = validate(config.remote);
+  if (!remote_problem.empty()) throw ConfigError("controller.remote: " + remote_problem);
+  next->remote.configure(config.remote);
+  for (int a = 0; a < kRemoteActionCount; ++a) {
+    next->remote_reasons[a] = std::string("remote ") + to_string(static_cast<RemoteAction>(a)) + " (" +
+                              describe_buttons(config.remote.masks[a]) + ")";
+  }
+  next->raised.reason.reserve(240);
   if (config.cop_filter.enabled) {
     CopFilterConfig cop = config.cop_filter;
     cop.control_dt = contract.control_period_s;
@@ -169,6 +212,9 @@ void Controller::configure(const RobotConfig& robot, const PolicyContract& contr
 void Controller::activate(int64_t time_ns) {
   if (!impl_->configured) throw std::logic_error("Controller::activate before configure");
   impl_->safety.activate(time_ns);
+  impl_->monitor.reset(time_ns);
+  impl_->remote.reset();
+  impl_->command_seen = false;
   impl_->handled_mode = SafetyMode::kPassive;
   impl_->command_gate.reset();
   impl_->tracker.reset_targets();
@@ -206,7 +252,16 @@ const JointCommand& Controller::update(int64_t time_ns, int64_t period_ns, const
 }
 
 CommandStatus Controller::set_command(const CommandVector& command, int64_t time_ns) {
-  return impl_->command_gate.submit(command, time_ns);
+  const CommandStatus status = impl_->command_gate.submit(command, time_ns);
+  if (status != CommandStatus::kRejected) {  // a planner sending only garbage counts as silent
+    impl_->command_seen = true;
+    impl_->last_command_ns = time_ns;
+  }
+  return status;
+}
+
+void Controller::report_fault(FaultId id, const std::string& reason, int64_t time_ns) {
+  impl_->monitor.report(id, reason);
 }
 
 void Controller::request(OperatorRequest request, int64_t time_ns, const std::string& reason) {
@@ -218,6 +273,11 @@ const TickTelemetry& Controller::telemetry() const { return impl_->telemetry; }
 const CommandStats& Controller::command_stats() const { return impl_->command_gate.stats(); }
 bool Controller::pop_event(SafetyEvent* event) { return impl_->safety.pop_event(event); }
 void Controller::add_overrun() { ++impl_->telemetry.overruns; }
+void Controller::set_command_timing(double timeout_s, double decay_s) {
+  impl_->config.command_timeout_s = timeout_s;
+  impl_->config.command_decay_s = decay_s;
+  impl_->command_gate.set_timing(timeout_s, decay_s);
+}
 const RobotConfig& Controller::robot() const { return impl_->robot; }
 const PolicyContract& Controller::contract() const { return impl_->contract; }
 const ControllerConfig& Controller::config() const { return impl_->config; }

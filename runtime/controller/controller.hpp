@@ -7,6 +7,7 @@
 // round(control_period / tracker_period) ticks while in POLICY mode.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -16,13 +17,27 @@
 #include "common/robot_config.hpp"
 #include "common/types.hpp"
 #include "filter/cop_filter.hpp"
+#include "safety/fault_types.hpp"
+#include "safety/remote_map.hpp"
 
 namespace handoff {
 
+// controller.safety: the fault monitor's thresholds and each fault's reaction
+// (safety/fault_monitor.hpp). Inputs a link does not report (LCM: temperatures, motor
+// fault codes, supply voltage) leave their checks off for that link.
 struct SafetyThresholds {
   double max_tilt_rad = 1.0;            // angle between the IMU's z axis and world up
   double joint_velocity_factor = 1.5;   // fault when |dq| > factor * velocity_limit
   double state_timeout_s = 0.05;        // robot state older than this -> fault
+  double max_angular_velocity_rad_s = 10.0;   // |IMU gyro|
+  double lost_connection_s = 0.1;       // no new state (tick and time unchanged) this long
+  double motor_temperature_limit_c = 90.0;    // hottest motor (winding or casing)
+  double motor_temperature_hysteresis_c = 10.0;  // clears below limit - hysteresis
+  uint32_t motor_fault_mask = 0xFFFFFFFFu;    // motorstate bits that are faults
+  double battery_min_voltage_v = 0.0;   // lowest motor supply voltage; 0 = off
+  double command_stale_s = 2.0;         // planner silent this long (once it has spoken)
+  int loop_overruns_in_a_row = 10;      // consecutive ticks with missed deadlines
+  std::array<FaultReaction, kFaultCount> reactions = default_fault_reactions();
 };
 
 struct ControllerConfig {
@@ -33,6 +48,7 @@ struct ControllerConfig {
   bool auto_policy_after_stand_up = true;
   double damping_kd_scale = 1.0;        // DAMP/PASSIVE: kp = 0, kd = scale * config kd
   SafetyThresholds safety;
+  RemoteMapConfig remote;               // controller.remote: the wireless remote's buttons
   // Deploy-time CoP filter between action processing and the tracker (paper C.1);
   // the `cop_filter:` section, off unless `enabled: true`.
   CopFilterConfig cop_filter = [] { CopFilterConfig c; c.enabled = false; return c; }();
@@ -96,6 +112,12 @@ class Controller {
   // Safety transitions since the last call, oldest first (bounded queue).
   bool pop_event(SafetyEvent* event);
   void add_overrun();  // the loop reports a missed deadline
+  // The robot link detected a fault (CRC run, variant change, second controller):
+  // handled with the configured reaction of `id` (kCrcFailures or kLinkError).
+  void report_fault(FaultId id, const std::string& reason, int64_t time_ns);
+  // Command staleness timing (controller.command_timeout_s / command_decay_s), changed
+  // between ticks by a SIGHUP reload; the current command is kept.
+  void set_command_timing(double timeout_s, double decay_s);
 
   const RobotConfig& robot() const;
   const PolicyContract& contract() const;

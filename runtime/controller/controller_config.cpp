@@ -1,7 +1,9 @@
+#include <cstdlib>
 #include <set>
 
 #include "common/yaml_fields.hpp"
 #include "controller/controller.hpp"
+#include "safety/remote_map.hpp"
 
 namespace handoff {
 
@@ -33,7 +35,7 @@ ControllerConfig ControllerConfig::load(const std::string& yaml_path) {
   const std::string path = "controller";
   reject_unknown_keys(node,
                       {"tracker_rate_hz", "command_timeout_s", "command_decay_s", "stand_up_duration_s",
-                       "auto_policy_after_stand_up", "damping_kd_scale", "safety", "cop_filter"},
+                       "auto_policy_after_stand_up", "damping_kd_scale", "safety", "cop_filter", "remote"},
                       path, file);
 
   ControllerConfig config;
@@ -50,10 +52,100 @@ ControllerConfig ControllerConfig::load(const std::string& yaml_path) {
     YAML::Node safety = node["safety"];
     const std::string safety_path = join(path, "safety");
     if (!safety.IsMap()) fail(file, safety_path, "expected a mapping");
-    reject_unknown_keys(safety, {"max_tilt_rad", "joint_velocity_factor", "state_timeout_s"}, safety_path, file);
-    read_optional(safety, "max_tilt_rad", safety_path, file, &config.safety.max_tilt_rad);
-    read_optional(safety, "joint_velocity_factor", safety_path, file, &config.safety.joint_velocity_factor);
-    read_optional(safety, "state_timeout_s", safety_path, file, &config.safety.state_timeout_s);
+    reject_unknown_keys(safety,
+                        {"max_tilt_rad", "joint_velocity_factor", "state_timeout_s", "max_angular_velocity_rad_s",
+                         "lost_connection_s", "motor_temperature_limit_c", "motor_temperature_hysteresis_c",
+                         "motor_fault_mask", "battery_min_voltage_v", "command_stale_s", "loop_overruns_in_a_row",
+                         "reactions"},
+                        safety_path, file);
+    SafetyThresholds& t = config.safety;
+    read_optional(safety, "max_tilt_rad", safety_path, file, &t.max_tilt_rad);
+    read_optional(safety, "joint_velocity_factor", safety_path, file, &t.joint_velocity_factor);
+    read_optional(safety, "state_timeout_s", safety_path, file, &t.state_timeout_s);
+    read_optional(safety, "max_angular_velocity_rad_s", safety_path, file, &t.max_angular_velocity_rad_s);
+    read_optional(safety, "lost_connection_s", safety_path, file, &t.lost_connection_s);
+    read_optional(safety, "motor_temperature_limit_c", safety_path, file, &t.motor_temperature_limit_c);
+    read_optional(safety, "motor_temperature_hysteresis_c", safety_path, file, &t.motor_temperature_hysteresis_c);
+    read_optional(safety, "battery_min_voltage_v", safety_path, file, &t.battery_min_voltage_v);
+    read_optional(safety, "command_stale_s", safety_path, file, &t.command_stale_s);
+    if (safety["loop_overruns_in_a_row"].IsDefined()) {
+      t.loop_overruns_in_a_row =
+          as_int(safety["loop_overruns_in_a_row"], join(safety_path, "loop_overruns_in_a_row"), file);
+    }
+    if (safety["motor_fault_mask"].IsDefined()) {
+      const std::string mask_path = join(safety_path, "motor_fault_mask");
+      const std::string text = as_string(safety["motor_fault_mask"], mask_path, file);
+      char* end = nullptr;
+      const unsigned long long mask = std::strtoull(text.c_str(), &end, 0);
+      if (text.empty() || *end != '\0' || mask > 0xFFFFFFFFull) {
+        fail(file, mask_path, "must be a 32-bit mask (e.g. 0xFFFFFFFF), got '" + text + "'");
+      }
+      t.motor_fault_mask = static_cast<uint32_t>(mask);
+    }
+    if (safety["reactions"].IsDefined()) {
+      YAML::Node reactions = safety["reactions"];
+      const std::string reactions_path = join(safety_path, "reactions");
+      if (!reactions.IsMap()) fail(file, reactions_path, "expected a mapping of fault -> off|hold|damp|passive");
+      for (const auto& item : reactions) {
+        const std::string key = item.first.Scalar();
+        const std::string key_path = join(reactions_path, key);
+        FaultId id;
+        if (!parse_fault_id(key.c_str(), &id) || id == FaultId::kCount) {
+          std::string known;
+          for (int i = 0; i < kFaultCount; ++i) known += std::string(i ? ", " : "") + to_string(static_cast<FaultId>(i));
+          fail(file, key_path, "unknown fault (known: " + known + ")");
+        }
+        const std::string value = as_string(item.second, key_path, file);
+        FaultReaction reaction;
+        if (!parse_fault_reaction(value.c_str(), &reaction)) {
+          fail(file, key_path, "must be off, hold, hold_policy, damp or passive, got '" + value + "'");
+        }
+        if (id == FaultId::kNonFinite && reaction != FaultReaction::kDamp) {
+          fail(file, key_path, "a non-finite state always damps (only 'damp' is accepted)");
+        }
+        if (reaction == FaultReaction::kHoldPolicy && id != FaultId::kCommandStale) {
+          fail(file, key_path, "'hold_policy' is for command_stale only (the policy is what holds)");
+        }
+        if (reaction == FaultReaction::kHold &&
+            (id == FaultId::kStaleState || id == FaultId::kLostConnection || id == FaultId::kOrientation ||
+             id == FaultId::kCrcFailures)) {
+          fail(file, key_path, std::string("'hold' cannot act on ") + to_string(id) +
+                                   " (standing up needs a fresh, upright state): use damp or passive");
+        }
+        t.reactions[static_cast<int>(id)] = reaction;
+      }
+    }
+  }
+
+  if (node["remote"].IsDefined()) {
+    YAML::Node remote = node["remote"];
+    const std::string remote_path = join(path, "remote");
+    if (!remote.IsMap()) fail(file, remote_path, "expected a mapping");
+    reject_unknown_keys(remote, {"enabled", "stand", "policy", "damp", "reset"}, remote_path, file);
+    if (remote["enabled"].IsDefined()) {
+      config.remote.enabled = as_bool(remote["enabled"], join(remote_path, "enabled"), file);
+    }
+    for (int a = 0; a < kRemoteActionCount; ++a) {
+      const char* key = to_string(static_cast<RemoteAction>(a));
+      if (!remote[key].IsDefined()) continue;
+      const std::string action_path = join(remote_path, key);
+      uint16_t mask = 0;
+      const std::vector<std::string> buttons = as_strings(remote[key], action_path, file);
+      for (size_t i = 0; i < buttons.size(); ++i) {
+        const int bit = remote_button_bit(buttons[i]);
+        if (bit < 0) {
+          std::string known;
+          for (int b = 0; b < kRemoteButtonCount; ++b) known += std::string(b ? " " : "") + kRemoteButtonNamesInBitOrder[b];
+          fail(file, index(action_path, i), "unknown button '" + buttons[i] + "' (buttons: " + known + ")");
+        }
+        if (mask & (1u << bit)) fail(file, index(action_path, i), "button '" + buttons[i] + "' listed twice");
+        mask |= static_cast<uint16_t>(1u << bit);
+      }
+      if (buttons.size() > 2) fail(file, action_path, "at most two buttons (a chord)");
+      config.remote.masks[a] = mask;
+    }
+    const std::string problem = validate(config.remote);
+    if (!problem.empty()) fail(file, remote_path, problem);
   }
 
   if (node["cop_filter"].IsDefined()) {
@@ -86,6 +178,21 @@ ControllerConfig ControllerConfig::load(const std::string& yaml_path) {
   if (config.safety.max_tilt_rad <= 0.0) fail(file, "controller.safety.max_tilt_rad", "must be > 0");
   if (config.safety.joint_velocity_factor <= 0.0) fail(file, "controller.safety.joint_velocity_factor", "must be > 0");
   if (config.safety.state_timeout_s <= 0.0) fail(file, "controller.safety.state_timeout_s", "must be > 0");
+  const SafetyThresholds& t = config.safety;
+  if (!(t.max_angular_velocity_rad_s > 0.0)) fail(file, "controller.safety.max_angular_velocity_rad_s", "must be > 0");
+  if (!(t.lost_connection_s > 0.0)) fail(file, "controller.safety.lost_connection_s", "must be > 0");
+  if (!(t.motor_temperature_hysteresis_c >= 0.0)) {
+    fail(file, "controller.safety.motor_temperature_hysteresis_c", "must be >= 0");
+  }
+  if (!(t.motor_temperature_limit_c > t.motor_temperature_hysteresis_c)) {
+    fail(file, "controller.safety.motor_temperature_limit_c", "must be > motor_temperature_hysteresis_c");
+  }
+  if (!(t.battery_min_voltage_v >= 0.0)) fail(file, "controller.safety.battery_min_voltage_v", "must be >= 0 (0 = off)");
+  if (!(t.command_stale_s > config.command_timeout_s)) {
+    fail(file, "controller.safety.command_stale_s",
+         "must be > controller.command_timeout_s (the command decays to hold before the planner counts as gone)");
+  }
+  if (t.loop_overruns_in_a_row < 1) fail(file, "controller.safety.loop_overruns_in_a_row", "must be >= 1");
   return config;
 }
 

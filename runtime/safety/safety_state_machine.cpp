@@ -19,6 +19,11 @@ void SafetyStateMachine::configure(const RobotConfig& robot, const SafetyThresho
   for (SafetyEvent& event : events_) event.reason.reserve(160);  // typical reasons fit: no allocation
   last_fault_.reserve(160);
   last_reason_.reserve(160);
+  blocking_start_.reserve(240);
+  blocking_policy_.reserve(240);
+  blocking_start_.clear();
+  blocking_policy_.clear();
+  hold_ = false;
   event_head_ = event_count_ = 0;
   dropped_events_ = 0;
   mode_ = SafetyMode::kPassive;
@@ -29,7 +34,10 @@ void SafetyStateMachine::configure(const RobotConfig& robot, const SafetyThresho
 void SafetyStateMachine::activate(int64_t time_ns) {
   estop_latched_ = false;
   stand_up_done_ = false;
+  hold_ = false;
   last_fault_.clear();
+  blocking_start_.clear();
+  blocking_policy_.clear();
   if (mode_ != SafetyMode::kPassive) transition(SafetyMode::kPassive, "activate", time_ns, 0);
 }
 
@@ -101,12 +109,14 @@ void SafetyStateMachine::force_damp(const std::string& reason, int64_t time_ns, 
 bool SafetyStateMachine::request(OperatorRequest request, int64_t time_ns, const std::string& reason, int64_t tick) {
   switch (request) {
     case OperatorRequest::kStart:
-      if (mode_ != SafetyMode::kPassive || !last_fault_.empty()) return false;
+      if (mode_ != SafetyMode::kPassive || !last_fault_.empty() || !blocking_start_.empty()) return false;
       stand_up_done_ = false;
+      hold_ = false;
       transition(SafetyMode::kStandUp, reason, time_ns, tick);
       return true;
     case OperatorRequest::kPolicy:
-      if (mode_ != SafetyMode::kStandUp || !stand_up_done_) return false;
+      if (mode_ != SafetyMode::kStandUp || !stand_up_done_ || !blocking_policy_.empty()) return false;
+      hold_ = false;
       transition(SafetyMode::kPolicy, reason, time_ns, tick);
       return true;
     case OperatorRequest::kStop:
@@ -128,6 +138,7 @@ bool SafetyStateMachine::request(OperatorRequest request, int64_t time_ns, const
       if (mode_ != SafetyMode::kDamp) return false;
       estop_latched_ = false;
       stand_up_done_ = false;
+      hold_ = false;
       transition(SafetyMode::kPassive, reason, time_ns, tick);
       return true;
   }
@@ -137,7 +148,42 @@ bool SafetyStateMachine::request(OperatorRequest request, int64_t time_ns, const
 void SafetyStateMachine::stand_up_complete(bool auto_policy, int64_t time_ns, int64_t tick) {
   if (mode_ != SafetyMode::kStandUp || stand_up_done_) return;
   stand_up_done_ = true;
-  if (auto_policy) transition(SafetyMode::kPolicy, "stand-up complete", time_ns, tick);
+  if (auto_policy && !hold_ && blocking_policy_.empty()) {
+    transition(SafetyMode::kPolicy, "stand-up complete", time_ns, tick);
+  }
+}
+
+void SafetyStateMachine::apply_fault(FaultReaction reaction, const std::string& reason, int64_t time_ns,
+                                     int64_t tick) {
+  if (mode_ != SafetyMode::kStandUp && mode_ != SafetyMode::kPolicy) return;
+  switch (reaction) {
+    case FaultReaction::kOff:
+      return;
+    case FaultReaction::kHoldPolicy:
+      transition(mode_, reason, time_ns, tick);  // recorded; the policy stands on the hold command
+      return;
+    case FaultReaction::kHold:
+      hold_ = true;
+      if (mode_ == SafetyMode::kPolicy) {
+        stand_up_done_ = false;
+        transition(SafetyMode::kStandUp, reason, time_ns, tick);
+      } else {
+        transition(SafetyMode::kStandUp, reason, time_ns, tick);  // recorded: STAND_UP -> STAND_UP
+      }
+      return;
+    case FaultReaction::kDamp:
+      transition(SafetyMode::kDamp, reason, time_ns, tick);
+      return;
+    case FaultReaction::kPassive:
+      stand_up_done_ = false;
+      transition(SafetyMode::kPassive, reason, time_ns, tick);
+      return;
+  }
+}
+
+void SafetyStateMachine::set_blocking(const std::string& start_reason, const std::string& policy_reason) {
+  blocking_start_ = start_reason;  // reserved: no allocation for typical reasons
+  blocking_policy_ = policy_reason;
 }
 
 void SafetyStateMachine::transition(SafetyMode to, const std::string& reason, int64_t time_ns, int64_t tick) {

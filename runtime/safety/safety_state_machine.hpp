@@ -16,6 +16,7 @@
 #include "common/robot_config.hpp"
 #include "common/types.hpp"
 #include "controller/controller.hpp"
+#include "safety/fault_types.hpp"
 
 namespace handoff {
 
@@ -38,6 +39,15 @@ class SafetyStateMachine {
   // The controller tells us the stand-up reached the default pose; with
   // `auto_policy` this moves STAND_UP -> POLICY.
   void stand_up_complete(bool auto_policy, int64_t time_ns, int64_t tick);
+  // A fault from the FaultMonitor with its configured reaction; acts in STAND_UP and
+  // POLICY only. kHold: POLICY -> STAND_UP (stand at the default pose) and no
+  // automatic POLICY until the operator asks (a hold in STAND_UP is recorded as an
+  // event without a transition); kDamp -> DAMP; kPassive -> PASSIVE.
+  void apply_fault(FaultReaction reaction, const std::string& reason, int64_t time_ns, int64_t tick);
+  // What active faults refuse this tick ("" = nothing): `start`, and `policy` (also
+  // the automatic POLICY after stand-up).
+  void set_blocking(const std::string& start_reason, const std::string& policy_reason);
+  bool holding() const { return hold_; }
   // Forces DAMP (deactivate); not a fault.
   void force_damp(const std::string& reason, int64_t time_ns, int64_t tick);
 
@@ -63,6 +73,8 @@ class SafetyStateMachine {
   SafetyMode mode_ = SafetyMode::kPassive;
   bool estop_latched_ = false;
   bool stand_up_done_ = false;
+  bool hold_ = false;  // a hold fault stopped the policy; the operator resumes it
+  std::string blocking_start_, blocking_policy_;
   std::string last_fault_, last_reason_;
   std::vector<SafetyEvent> events_;
   size_t event_head_ = 0, event_count_ = 0;

@@ -7,6 +7,19 @@
 //                      [--config config/runtime/sim.yaml] [--transport lcm|dds] [--lcm-url URL] [--lockstep]
 //                      [--physics-hz 500] [--duration S] [--band] [--height-offset M]
 //                      [--command-timeout-ms 50] [--reply-timeout S]
+//                      [--drop-rate P] [--delay-ms D] [--seed N] [--nan-at S --nan-count N]
+//                      [--corrupt-crc-at S --corrupt-crc-count N] [--controller-loss-ms W]
+//
+// Fault injection (deterministic for a seed; windows in sim seconds): --drop-rate
+// withholds that fraction of the states, --delay-ms delivers every state D ms late
+// (the state of tick k - D/2 ms is published at tick k), --nan-at puts NaN in q[0]
+// of N states, --corrupt-crc-at sends N LowStates with a wrong CRC (--transport
+// dds). A state the bridge knows will not be answered is not waited for in lockstep:
+// physics steps on with the held command, and the motor drivers' command timeout
+// (--command-timeout-ms, of sim time) damps as on the robot. --controller-loss-ms W
+// (lockstep): once the runtime has answered, a reply missing for W ms of wall time
+// means the controller is gone: the bridge steps on without waiting (drivers hold,
+// then damp) until a reply comes back.
 //
 // Free-running: robot_state_t at 500 Hz paced in real time on absolute deadlines; the
 // latest joint command is held, and after --command-timeout-ms without one the
@@ -21,9 +34,14 @@
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
+#include <limits>
+#include <vector>
+#include <algorithm>
 #include <memory>
 #include <optional>
+#include <chrono>
 #include <string>
+#include <thread>
 
 #include "common/robot_config.hpp"
 #include "common/yaml_fields.hpp"
@@ -55,6 +73,15 @@ struct Options {
   double height_offset = 0.0;
   double command_timeout_ms = 50.0;
   double reply_timeout_s = 30.0;
+  // Fault injection (all off by default).
+  double drop_rate = 0.0, delay_ms = 0.0;
+  uint64_t seed = 1;
+  double nan_at_s = -1.0, corrupt_crc_at_s = -1.0;
+  int nan_count = 0, corrupt_crc_count = 0;
+  double controller_loss_ms = 0.0;
+  bool faults() const {
+    return drop_rate > 0.0 || delay_ms > 0.0 || nan_count > 0 || corrupt_crc_count > 0 || controller_loss_ms > 0.0;
+  }
 };
 
 void print_usage(FILE* out) {
@@ -114,6 +141,30 @@ bool parse_args(int argc, char** argv, Options* options) {
       if (!need_value() || !parse_number("--command-timeout-ms", argv[++i], &options->command_timeout_ms)) return false;
     } else if (arg == "--reply-timeout") {
       if (!need_value() || !parse_number("--reply-timeout", argv[++i], &options->reply_timeout_s)) return false;
+    } else if (arg == "--drop-rate") {
+      if (!need_value() || !parse_number("--drop-rate", argv[++i], &options->drop_rate)) return false;
+      if (options->drop_rate < 0.0 || options->drop_rate >= 1.0) {
+        std::fprintf(stderr, "[sim-bridge] --drop-rate must be in [0, 1)\n");
+        return false;
+      }
+    } else if (arg == "--delay-ms") {
+      if (!need_value() || !parse_number("--delay-ms", argv[++i], &options->delay_ms)) return false;
+      if (options->delay_ms < 0.0 || options->delay_ms > 1000.0) {
+        std::fprintf(stderr, "[sim-bridge] --delay-ms must be in [0, 1000]\n");
+        return false;
+      }
+    } else if (arg == "--seed") {
+      double seed = 0.0;
+      if (!need_value() || !parse_number("--seed", argv[++i], &seed)) return false;
+      options->seed = static_cast<uint64_t>(seed);
+    } else if (arg == "--nan-at" || arg == "--corrupt-crc-at" || arg == "--controller-loss-ms") {
+      double* out = arg == "--nan-at" ? &options->nan_at_s
+                    : arg == "--corrupt-crc-at" ? &options->corrupt_crc_at_s : &options->controller_loss_ms;
+      if (!need_value() || !parse_number(arg.c_str(), argv[++i], out)) return false;
+    } else if (arg == "--nan-count" || arg == "--corrupt-crc-count") {
+      double count = 0.0;
+      if (!need_value() || !parse_number(arg.c_str(), argv[++i], &count)) return false;
+      (arg == "--nan-count" ? options->nan_count : options->corrupt_crc_count) = static_cast<int>(count);
     } else if (arg == "--lockstep") {
       options->lockstep = true;
     } else if (arg == "--band") {
@@ -126,6 +177,12 @@ bool parse_args(int argc, char** argv, Options* options) {
       return false;
     }
   }
+  if (options->corrupt_crc_count > 0 && options->transport != "dds") {
+    std::fprintf(stderr, "[sim-bridge] --corrupt-crc-at needs --transport dds (LCM messages have no CRC)\n");
+    return false;
+  }
+  if (options->nan_count > 0 && options->nan_at_s < 0.0) options->nan_at_s = 0.0;
+  if (options->corrupt_crc_count > 0 && options->corrupt_crc_at_s < 0.0) options->corrupt_crc_at_s = 0.0;
   if (options->scene_path.empty() || options->robot_path.empty()) {
     std::fprintf(stderr, "[sim-bridge] --scene and --robot are required\n");
     return false;
@@ -168,15 +225,63 @@ class Bridge {
     });
   }
 
-  void publish_state() {
+  // Publishes the tick's state through the fault injection; false when the state
+  // will not be answered (withheld, corrupted or NaN), so lockstep does not wait.
+  bool publish_state() {
     sim_.state(&state_);
+    const handoff::RobotState* out = &state_;
+    if (delay_ticks_ > 0) {
+      const int64_t k = sim_.tick();
+      if (first_tick_ < 0) first_tick_ = k;
+      history_[k % history_.size()] = state_;  // same sizes: no allocation
+      out = &history_[std::max<int64_t>(k - delay_ticks_, first_tick_) % history_.size()];
+    }
+    published_tick_ = out->tick;
+    const double t = static_cast<double>(sim_.time_ns()) * 1e-9;
+    if (options_.drop_rate > 0.0 && uniform() < options_.drop_rate) {
+      ++injected_drops_;
+      return false;
+    }
+    const double period = 1.0 / kControlRateHz;
+    const bool nan = options_.nan_count > 0 && t >= options_.nan_at_s - 1e-9 &&
+                     t < options_.nan_at_s + options_.nan_count * period - 1e-9;
+    const bool corrupt = options_.corrupt_crc_count > 0 && t >= options_.corrupt_crc_at_s - 1e-9 &&
+                         t < options_.corrupt_crc_at_s + options_.corrupt_crc_count * period - 1e-9;
+    last_out_ = out;
+    if (nan) {
+      nan_state_ = *out;
+      nan_state_.q[0] = std::numeric_limits<double>::quiet_NaN();
+      out = &nan_state_;
+      ++injected_nan_;
+    }
+    if (corrupt) ++injected_crc_;
 #if HANDOFF_WITH_DDS
     if (dds_) {
-      dds_->publish_robot_state(state_);
+      dds_->publish_robot_state(*out, corrupt);
+      // Lockstep does not wait on an unanswerable state, so without a pause the next
+      // states would overwrite it in the runtime's keep-last reader before it is read;
+      // on the robot they come 2 ms apart. Sim-only, and only while injecting.
+      if (corrupt && options_.lockstep) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      // Mirrored on LCM (with the sim's ground truth) for the log, the report and
+      // `handoff sim`'s clock; the runtime reads its states from DDS only.
+      link_.publish_robot_state(state_, sim_.base_position(), sim_.base_linear_velocity());
+      return !(nan || corrupt);
+    }
+#endif
+    link_.publish_robot_state(*out, sim_.base_position(), sim_.base_linear_velocity());
+    return !(nan || corrupt);
+  }
+
+  // The last answerable state again (a lockstep re-offer), without new fault draws.
+  void republish() {
+    const handoff::RobotState& out = last_out_ ? *last_out_ : state_;
+#if HANDOFF_WITH_DDS
+    if (dds_) {
+      dds_->publish_robot_state(out);
       return;
     }
 #endif
-    link_.publish_robot_state(state_, sim_.base_position(), sim_.base_linear_velocity());
+    link_.publish_robot_state(out, sim_.base_position(), sim_.base_linear_velocity());
   }
 
   // One wait over the command link and the operator link (DDS and LCM have no common
@@ -252,9 +357,22 @@ class Bridge {
   int run_lockstep() {
     const int64_t report_every = static_cast<int64_t>(kControlRateHz * 5);
     while (!g_stop_requested.load() && !finished()) {
-      awaiting_tick_ = sim_.tick();
       reply_received_ = false;
-      publish_state();
+      const bool answerable = publish_state();
+      awaiting_tick_ = published_tick_;
+      if (!answerable || controller_lost_) {
+        // Nothing to wait for: the drivers hold the last command (and damp after
+        // their timeout). A reply that still comes is taken.
+        if (handle_pending() < 0 && !g_stop_requested.load()) return 1;
+        if (controller_lost_ && reply_received_) {
+          controller_lost_ = false;
+          std::fprintf(stderr, "[sim-bridge] lockstep: the controller answers again (tick %lld)\n",
+                       static_cast<long long>(awaiting_tick_));
+        }
+        sim_.step();
+        if (sim_.tick() % report_every == 0) report("");
+        continue;
+      }
       const int64_t wait_start = handoff::monotonic_ns();
       int64_t last_resend = wait_start;
       bool warned = false;
@@ -267,6 +385,16 @@ class Bridge {
         }
         if (reply_received_) break;
         const int64_t now = handoff::monotonic_ns();
+        if (options_.controller_loss_ms > 0.0 && controller_seen_ &&
+            now - wait_start > static_cast<int64_t>(options_.controller_loss_ms * 1e6)) {
+          controller_lost_ = true;
+          std::fprintf(stderr,
+                       "[sim-bridge] lockstep: no joint command for tick %lld within %.0f ms: the controller is "
+                       "gone; stepping on, the drivers hold the last command and damp after %.0f ms\n",
+                       static_cast<long long>(awaiting_tick_), options_.controller_loss_ms,
+                       options_.command_timeout_ms);
+          break;
+        }
         if (now - wait_start > static_cast<int64_t>(options_.reply_timeout_s * 1e9)) {
           std::fprintf(stderr,
                        "[sim-bridge] lockstep: no joint command for tick %lld within %.0f s; is handoff-runtime "
@@ -283,11 +411,12 @@ class Bridge {
                          static_cast<long long>(awaiting_tick_));
             warned = true;
           }
-          publish_state();
+          republish();
           last_resend = now;
         }
       }
-      if (!reply_received_) break;
+      if (!reply_received_ && !controller_lost_) break;
+      if (reply_received_) controller_seen_ = true;
       sim_.step();
       if (sim_.tick() % report_every == 0) report("");
     }
@@ -344,6 +473,7 @@ class Bridge {
       reply_received_ = true;
     }
     sim_.apply(command);
+    ++applied_;
   }
 
   void on_operator(const handoff::lcm_transport::OperatorMessage& message) {
@@ -369,6 +499,44 @@ class Bridge {
   int64_t checks_ = 0;
   bool warned_writers_ = false;
   handoff::RobotState state_;
+  // Fault injection.
+  double uniform() {  // splitmix64: the same sequence for a seed on every platform
+    uint64_t z = (rng_ += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return static_cast<double>((z ^ (z >> 31)) >> 11) * 0x1.0p-53;
+  }
+ public:
+  void configure_faults() {
+    rng_ = options_.seed;
+    delay_ticks_ = static_cast<int64_t>(std::llround(options_.delay_ms * 1e-3 * kControlRateHz));
+    if (delay_ticks_ > 0) history_.assign(delay_ticks_ + 1, state_);
+    nan_state_ = state_;
+    if (options_.faults()) {
+      std::fprintf(stderr,
+                   "[sim-bridge] fault injection: drop %.0f %% of states, delay %.0f ms (%lld ticks), seed %llu%s%s%s\n",
+                   options_.drop_rate * 100.0, options_.delay_ms, static_cast<long long>(delay_ticks_),
+                   static_cast<unsigned long long>(options_.seed), options_.nan_count > 0 ? ", NaN states" : "",
+                   options_.corrupt_crc_count > 0 ? ", corrupted CRCs" : "",
+                   options_.controller_loss_ms > 0.0 ? ", controller-loss detection" : "");
+    }
+  }
+  void report_faults() const {
+    if (!options_.faults()) return;
+    std::fprintf(stderr,
+                 "[sim-bridge] fault injection: %lld states dropped, %lld NaN, %lld bad CRC, %lld commands applied%s\n",
+                 static_cast<long long>(injected_drops_), static_cast<long long>(injected_nan_),
+                 static_cast<long long>(injected_crc_), static_cast<long long>(applied_),
+                 sim_.command_timed_out() ? "; drivers damping (no command)" : "");
+  }
+ private:
+  uint64_t rng_ = 1;
+  int64_t delay_ticks_ = 0, first_tick_ = -1, published_tick_ = 0;
+  std::vector<handoff::RobotState> history_;
+  handoff::RobotState nan_state_;
+  const handoff::RobotState* last_out_ = nullptr;
+  int64_t injected_drops_ = 0, injected_nan_ = 0, injected_crc_ = 0, applied_ = 0;
+  bool controller_seen_ = false, controller_lost_ = false;
   int64_t awaiting_tick_ = -1;
   bool reply_received_ = false;
   int64_t stale_commands_ = 0;
@@ -398,7 +566,8 @@ int main(int argc, char** argv) {
     sim_options.control_rate_hz = kControlRateHz;
     sim_options.physics_rate_hz = options.physics_hz;
     // Lockstep answers every tick, so a timeout could only fire spuriously.
-    sim_options.command_timeout_s = options.lockstep ? 0.0 : options.command_timeout_ms * 1e-3;
+    // With fault injection the drivers' timeout stays on: unanswered states happen.
+    sim_options.command_timeout_s = options.lockstep && !options.faults() ? 0.0 : options.command_timeout_ms * 1e-3;
     sim = std::make_unique<handoff::MujocoSim>(robot, sim_options);
     sim->reset(options.height_offset);
     sim->set_band(options.band);
@@ -453,5 +622,8 @@ int main(int argc, char** argv) {
                options.scene_path.c_str(), sim->num_joints(), options.physics_hz, sim->substeps(),
                options.lockstep ? "lockstep" : "free-running", url.c_str(), options.band ? ", band on" : "");
   Bridge bridge(*sim, *link, dds_ptr, options);
-  return options.lockstep ? bridge.run_lockstep() : bridge.run_free();
+  bridge.configure_faults();
+  const int rc = options.lockstep ? bridge.run_lockstep() : bridge.run_free();
+  bridge.report_faults();
+  return rc;
 }

@@ -120,7 +120,7 @@ def _bad_contracts(tmp_path):
     knee = base["joint_names"][3]
     renamed = "left_knee_jnt"
     return [
-        ("/nonexistent.yaml", ["policy contract error", "/nonexistent.yaml", "file not found"]),
+        ("/nonexistent.yaml", ["configuration error", "--policy", "/nonexistent.yaml", "file not found"]),
         (write("kp_changed", lambda d: d["kp"].__setitem__(3, 120.0)),
          [f"joint '{knee}': contract kp 120 != robot kp 99.098", "kp_changed.yaml"]),
         (write("joint_renamed", lambda d: d["joint_names"].__setitem__(3, renamed)),

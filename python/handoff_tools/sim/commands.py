@@ -133,7 +133,12 @@ def load_schedule(path: str | Path, hold: Sequence[float]) -> Schedule:
 
 
 class KeyboardCommand:
-    """Arrows/WASD change vx (+-0.1 m/s) and wz (+-0.1 rad/s); space stops; q quits.
+    """Arrows/W,X,A,D change vx (+-0.1 m/s) and wz (+-0.1 rad/s); space stops; q quits.
+
+    Operator keys (sent to the runtime on its operator channel by `handoff sim`):
+    e = e-stop (DAMP, latched until reset), r = reset (DAMP -> PASSIVE), s = start
+    (PASSIVE -> stand up -> policy). Once one is used the operator is in charge: the
+    session no longer sends `start` by itself.
 
     A daemon thread reads the terminal in raw mode (restored by `close()`), so the
     sim loop never blocks on input.
@@ -143,12 +148,15 @@ class KeyboardCommand:
     WZ_STEP = 0.1
     KEYS = {
         "w": (VX_STEP, 0.0), "\x1b[A": (VX_STEP, 0.0),
-        "s": (-VX_STEP, 0.0), "\x1b[B": (-VX_STEP, 0.0),
+        "x": (-VX_STEP, 0.0), "\x1b[B": (-VX_STEP, 0.0),
         "a": (0.0, WZ_STEP), "\x1b[D": (0.0, WZ_STEP),
         "d": (0.0, -WZ_STEP), "\x1b[C": (0.0, -WZ_STEP),
     }
 
+    OPERATOR_KEYS = {"e": "estop", "r": "reset", "s": "start"}
+
     def __init__(self, hold: Sequence[float], vx_range=(-1.0, 1.0), wz_range=(-1.0, 1.0)) -> None:
+        self._requests: list[str] = []
         if not sys.stdin.isatty():
             raise CommandError("--keyboard needs an interactive terminal on stdin")
         self.hold = tuple(hold)
@@ -165,8 +173,8 @@ class KeyboardCommand:
         tty.setcbreak(self._fd)   # raw enough for single keys, keeps Ctrl-C working
         self._thread = threading.Thread(target=self._read_loop, daemon=True)
         self._thread.start()
-        print("[sim] keyboard: W/up S/down = vx +-0.1, A/left D/right = wz +-0.1, space = stop, q = quit",
-              flush=True)
+        print("[sim] keyboard: W/up X/down = vx +-0.1, A/left D/right = wz +-0.1, space = stop, q = quit; "
+              "e = e-stop, r = reset, s = start", flush=True)
 
     def _read_loop(self) -> None:
         buffer = ""
@@ -186,6 +194,10 @@ class KeyboardCommand:
 
     def _apply(self, key: str) -> None:
         with self._lock:
+            if key in self.OPERATOR_KEYS:
+                self._requests.append(self.OPERATOR_KEYS[key])
+                print(f"\r[sim] keyboard: operator {self.OPERATOR_KEYS[key]}", flush=True)
+                return
             if key == "q":
                 self._quit = True
             elif key == " ":
@@ -201,6 +213,12 @@ class KeyboardCommand:
     def command_at(self, t: float) -> tuple[float, ...]:
         with self._lock:
             return (self.vx, 0.0, self.wz) + self.hold[VELOCITY_DIM:]
+
+    def pop_operator_requests(self) -> list[str]:
+        """Operator requests typed since the last call, oldest first."""
+        with self._lock:
+            out, self._requests = self._requests, []
+        return out
 
     @property
     def quit_requested(self) -> bool:

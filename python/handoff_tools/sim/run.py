@@ -1,4 +1,10 @@
-"""`handoff sim`: the MuJoCo sim bridge, the C++ runtime and a command source, over LCM.
+"""`handoff sim`: the MuJoCo sim bridge, the C++ runtime and a command source.
+
+Robot link: LCM (`--transport lcm`, default) or the G1's own unitree_hg DDS topics
+rt/lowcmd / rt/lowstate with CRC (`--transport dds`, config/runtime/sim_dds.yaml,
+loopback only), so the runtime is driven exactly as on the robot. LCM always carries
+the planner command, the operator requests and the telemetry; over DDS the bridge
+mirrors its states (with ground truth) on LCM for this process's clock and the log.
 
 Processes (all children of this one, stopped with SIGTERM at the end):
   handoff-sim-bridge  MuJoCo physics speaking the robot's side of the link
@@ -15,6 +21,7 @@ real planner on a trusted network.
 
 Child command lines:
   handoff-sim-bridge --config RUNTIME_YAML --scene SCENE_XML --robot ROBOT_YAML --physics-hz HZ --band [--lockstep]
+                     [--transport dds]
   handoff-runtime    --config RUNTIME_YAML --policy CONTRACT_OR_ONNX [--lockstep --lockstep-command]
 Both read the LCM URL and topics from RUNTIME_YAML; LCM_DEFAULT_URL is set as well.
 """
@@ -44,11 +51,14 @@ from handoff_tools.sim.commands import (CommandError, CommandSource, FixedComman
                                         load_schedule, parse_command_text)
 from handoff_tools.sim.report import POLICY_MODE, Topics
 
-BUILD_DIR = REPO_ROOT / "build" / "release" / "runtime"
+# $HANDOFF_BUILD_DIR: another CMake build tree (tests of a fresh build).
+BUILD_DIR = Path(os.environ.get("HANDOFF_BUILD_DIR") or REPO_ROOT / "build" / "release") / "runtime"
 RUNTIME_BINARY = BUILD_DIR / "handoff-runtime"
 BRIDGE_BINARY = BUILD_DIR / "handoff-sim-bridge"
 SCENE_XML = REPO_ROOT / "build" / "scene" / "g1_scene.xml"
 DEFAULT_RUNTIME_CONFIG = CONFIG_DIR / "runtime" / "sim.yaml"
+DDS_RUNTIME_CONFIG = CONFIG_DIR / "runtime" / "sim_dds.yaml"
+TRANSPORTS = ("lcm", "dds")
 DEFAULT_LOG = REPO_ROOT / "build" / "sim" / "last_run.lcmlog"
 COMMAND_PERIOD_S = 0.02          # planner command rate: 50 Hz of sim time
 PROGRESS_PERIOD_S = 1.0          # one progress line per sim second
@@ -77,6 +87,7 @@ class SimOptions:
     physics_hz: int = 500
     netns: str = "private"
     runtime_config: str = str(DEFAULT_RUNTIME_CONFIG)
+    transport: str = "lcm"
 
 
 @dataclass
@@ -101,12 +112,15 @@ def add_sim_arguments(parser: argparse.ArgumentParser) -> None:
     source.add_argument("--command", default=None,
                         help="VX,VY,WZ[,Z,PLX,PLY,PLZ,PRX,PRY,PRZ] held after stand-up (default 0,0,0)")
     source.add_argument("--schedule", default=None, help="YAML list of {t: s, command: [...]}, t after stand-up")
-    source.add_argument("--keyboard", action="store_true", help="arrows/WASD drive vx/wz, space stops, q quits")
+    source.add_argument("--keyboard", action="store_true", help="arrows/W X A D drive vx/wz, space stops, q quits; e e-stop, r reset, s start")
     parser.add_argument("--lockstep", action="store_true", help="bridge waits for each joint command (deterministic)")
     parser.add_argument("--report", default=None, help="write the run report JSON here")
     parser.add_argument("--log", default=None, help=f"LCM log path (default {DEFAULT_LOG.relative_to(REPO_ROOT)})")
     parser.add_argument("--render", default=None, metavar="DIR", help="render PNG frames of the run into DIR")
     parser.add_argument("--physics-hz", type=int, default=500, help="MuJoCo physics rate")
+    parser.add_argument("--transport", choices=TRANSPORTS, default="lcm",
+                        help="robot link between bridge and runtime: lcm (default) or dds (unitree_hg rt/lowcmd, "
+                             f"rt/lowstate on loopback; default config {DDS_RUNTIME_CONFIG.relative_to(REPO_ROOT)})")
     add_netns_argument(parser)
     parser.add_argument("--runtime-config", default=str(DEFAULT_RUNTIME_CONFIG), help=argparse.SUPPRESS)
 
@@ -121,7 +135,8 @@ def options_from_args(args: argparse.Namespace) -> SimOptions:
     return SimOptions(policy=args.policy, duration_s=args.duration, command_text=args.command,
                       schedule_path=args.schedule, keyboard=args.keyboard, lockstep=args.lockstep,
                       report_path=args.report, log_path=args.log, render_dir=args.render,
-                      physics_hz=args.physics_hz, netns=args.netns, runtime_config=args.runtime_config)
+                      physics_hz=args.physics_hz, netns=args.netns, runtime_config=args.runtime_config,
+                      transport=getattr(args, "transport", "lcm"))
 
 
 def prepare(options: SimOptions) -> PreparedSim:
@@ -130,10 +145,17 @@ def prepare(options: SimOptions) -> PreparedSim:
         raise SimError(f"--duration: expected a positive number of seconds, got {options.duration_s}")
     if options.physics_hz <= 0:
         raise SimError(f"--physics-hz: expected a positive rate, got {options.physics_hz}")
+    if options.transport not in TRANSPORTS:
+        raise SimError(f"--transport: expected one of {TRANSPORTS}, got {options.transport!r}")
+    if options.transport == "dds" and Path(options.runtime_config) == DEFAULT_RUNTIME_CONFIG:
+        options.runtime_config = str(DDS_RUNTIME_CONFIG)
     runtime_config_path = Path(options.runtime_config)
     if not runtime_config_path.is_file():
         raise SimError(f"runtime config not found: {runtime_config_path}")
     runtime_config = yaml.safe_load(runtime_config_path.read_text()) or {}
+    kind = str((runtime_config.get("transport") or {}).get("kind", "lcm"))
+    if kind != options.transport:
+        raise SimError(f"--transport {options.transport}: {runtime_config_path} has transport.kind {kind!r}")
     try:
         robot_path = REPO_ROOT / runtime_config.get("robot", "config/robots/g1_29dof.yaml")
         robot = load_robot(robot_path)
@@ -232,6 +254,7 @@ class _StepState:
     next_command_t: float = 0.0
     next_progress_t: float = 0.0
     announced_standing: bool = False
+    operator_in_charge: bool = False   # a keyboard operator request was sent
 
 
 class SimSession:
@@ -304,7 +327,8 @@ class SimSession:
         # Stand-up hangs on the elastic band (the G1's PD gains alone cannot hold the
         # default pose); it is released when the policy takes over.
         argv = [str(BRIDGE_BINARY), "--config", self.opts.runtime_config, "--scene", str(scene),
-                "--robot", str(self.p.robot_path), "--physics-hz", str(self.opts.physics_hz), "--band"]
+                "--robot", str(self.p.robot_path), "--physics-hz", str(self.opts.physics_hz), "--band",
+                "--transport", self.opts.transport]
         return argv + (["--lockstep"] if self.opts.lockstep else [])
 
     def runtime_argv(self) -> list[str]:
@@ -433,9 +457,14 @@ class SimSession:
         now_wall = time.monotonic()
         if st.first_state_t is None:
             st.first_state_t = t
+        # Keyboard operator keys (e-stop / reset / start) go out on the operator channel.
+        for request in getattr(source, "pop_operator_requests", lambda: [])():
+            self._publish_operator(request, utime)
+            st.operator_in_charge = True
+            print(f"[sim] operator {request} sent", flush=True)
         # Operator start at launch; in free-running repeated until the runtime leaves
         # PASSIVE (a first message can be lost while the runtime is still subscribing).
-        if self.mode in (None, 0) and (st.start_sent_wall < 0 or
+        if not st.operator_in_charge and self.mode in (None, 0) and (st.start_sent_wall < 0 or
                                        (not self.opts.lockstep and now_wall - st.start_sent_wall > 0.5)):
             self._publish_operator("start", utime)
             st.start_sent_wall = now_wall
@@ -451,7 +480,7 @@ class SimSession:
             st.next_progress_t = t + PROGRESS_PERIOD_S
         command_due = self.opts.lockstep or t >= st.next_command_t
         if self.policy_start_t is None:
-            if t - st.first_state_t > self.stand_up_s + POLICY_START_MARGIN_S:
+            if not st.operator_in_charge and t - st.first_state_t > self.stand_up_s + POLICY_START_MARGIN_S:
                 raise SimError(f"the runtime did not enter POLICY mode within "
                                f"{self.stand_up_s + POLICY_START_MARGIN_S:.0f} s of sim time (mode {self.mode})")
             if command_due:

@@ -1,6 +1,8 @@
 #include "transport/dds/dds_conversions.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <cstddef>
 #include <cstring>
 
@@ -85,6 +87,22 @@ DdsDecodeError from_lowstate(const LowState& msg, int num_joints, RobotState* st
     state->dq[i] = msg.motor_state[i].dq;
     state->tau[i] = msg.motor_state[i].tau_est;
   }
+  // Motor health and the remote, for the fault monitor, where the caller sized them.
+  RobotHealth& health = state->health;
+  const bool motors = static_cast<int>(health.motor_temperature.size()) >= num_joints &&
+                      static_cast<int>(health.motor_error.size()) >= num_joints;
+  double lowest_vol = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < num_joints; ++i) {
+    const auto& m = msg.motor_state[i];
+    if (motors) {
+      health.motor_temperature[i] = std::max(m.temperature[0], m.temperature[1]);
+      health.motor_error[i] = m.motorstate;
+    }
+    if (std::isfinite(m.vol) && m.vol < lowest_vol) lowest_vol = m.vol;
+  }
+  health.supply_voltage = num_joints > 0 && std::isfinite(lowest_vol) ? lowest_vol
+                                                                      : std::numeric_limits<double>::quiet_NaN();
+  health.remote_buttons = remote_buttons(msg);
   state->tick = msg.tick;
   return DdsDecodeError::kNone;
 }
@@ -140,7 +158,16 @@ void to_lowstate(const RobotState& state, uint8_t mode_machine, LowState* msg) {
     m.tau_est = present ? static_cast<float>(state.tau[i]) : 0.0f;
     m.temperature[0] = m.temperature[1] = present ? 30 : 0;
     m.vol = present ? 24.0f : 0.0f;
+    const bool health = present && static_cast<int>(state.health.motor_temperature.size()) > i;
+    if (health) {
+      const double c = std::clamp(state.health.motor_temperature[i], -32768.0, 32767.0);
+      m.temperature[0] = m.temperature[1] = static_cast<int16_t>(c);
+    }
+    m.motorstate = present && static_cast<int>(state.health.motor_error.size()) > i ? state.health.motor_error[i] : 0u;
+    if (present && std::isfinite(state.health.supply_voltage)) m.vol = static_cast<float>(state.health.supply_voltage);
   }
+  msg->wireless_remote[2] = static_cast<uint8_t>(state.health.remote_buttons & 0xff);
+  msg->wireless_remote[3] = static_cast<uint8_t>(state.health.remote_buttons >> 8);
   msg->crc = lowstate_crc(*msg);
 }
 

@@ -1,6 +1,8 @@
 #include "transport/dds/dds_link.hpp"
 
 #include <algorithm>
+
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -109,6 +111,8 @@ DdsLink::DdsLink(const DdsConfig& config, DdsRole role, int num_joints)
                                                  " joints; unitree_hg carries at most 35 motor slots");
   }
   state_.resize(num_joints);
+  state_.health.resize_motors(num_joints);  // LowState reports temperatures, motorstate, vol, remote
+  state_.health.has_remote = true;
   command_.resize(num_joints);
   std::memset(&rx_state_, 0, sizeof(rx_state_));
   std::memset(&tx_state_, 0, sizeof(tx_state_));
@@ -272,7 +276,11 @@ int DdsLink::handle(int timeout_ms) {
 
 void DdsLink::drop(const char* what, DdsDecodeError error) {
   switch (error) {
-    case DdsDecodeError::kCrc: ++stats_.crc_failures; ++stats_.crc_failure_run; break;
+    case DdsDecodeError::kCrc:
+      ++stats_.crc_failures;
+      ++stats_.crc_failure_run;
+      crc_failure_peak_ = std::max(crc_failure_peak_, stats_.crc_failure_run);
+      break;
     case DdsDecodeError::kNonFinite: ++stats_.non_finite; break;
     default: ++stats_.invalid_value; break;
   }
@@ -350,9 +358,10 @@ bool DdsLink::publish_joint_command(const JointCommand& command, uint32_t tick_e
   return true;
 }
 
-bool DdsLink::publish_robot_state(const RobotState& state) {
+bool DdsLink::publish_robot_state(const RobotState& state, bool corrupt_crc) {
   if (role_ != DdsRole::kRobot) return false;
   to_lowstate(state, static_cast<uint8_t>(config_.mode_machine < 0 ? 0 : config_.mode_machine), &tx_state_);
+  if (corrupt_crc) tx_state_.crc ^= 0x5A5A5A5Au;
   if (dds_write(writer_, &tx_state_) < 0) {
     ++stats_.publish_failures;
     return false;

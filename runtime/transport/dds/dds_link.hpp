@@ -15,6 +15,7 @@
 
 #include <dds/dds.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <functional>
 #include <stdexcept>
@@ -93,13 +94,21 @@ class DdsLink {
   int handle_pending() { return handle(0); }
 
   bool publish_joint_command(const JointCommand& command, uint32_t tick_echo);  // controller
-  bool publish_robot_state(const RobotState& state);                           // robot
+  // Robot side. corrupt_crc: a wrong crc word (fault injection in the sim bridge).
+  bool publish_robot_state(const RobotState& state, bool corrupt_crc = false);
 
   // Writers on rt/lowcmd other than ours (controller) / in all (robot), as discovered.
   int lowcmd_writers() const;
   int lowstate_writers() const;
   uint8_t mode_machine() const { return mode_machine_; }  // last seen (controller)
   const DdsStats& stats() const { return stats_; }
+  // The longest CRC failure run since the last call (a good LowState ends a run before
+  // the controller looks, e.g. in lockstep); resets to the current run.
+  int64_t take_crc_failure_peak() {
+    const int64_t peak = std::max(crc_failure_peak_, stats_.crc_failure_run);
+    crc_failure_peak_ = stats_.crc_failure_run;
+    return peak;
+  }
   const DdsConfig& config() const { return config_; }
   int num_joints() const { return num_joints_; }
 
@@ -117,6 +126,7 @@ class DdsLink {
   bool have_first_state_ = false, first_state_pending_ = false;
   DdsStats stats_;
   int64_t drops_logged_ = 0;
+  int64_t crc_failure_peak_ = 0;
 
   StateHandler state_handler_;
   CommandHandler command_handler_;

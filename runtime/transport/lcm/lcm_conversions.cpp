@@ -29,6 +29,22 @@ bool count_fits(int32_t count, int64_t bytes_per_item, int size, int after_offse
   return count >= 0 && int64_t{count} * bytes_per_item <= int64_t{size} - after_offset;
 }
 
+// LCM strings are an int32 length (with the NUL) and the bytes. lcm-gen's decoder
+// computes length - 1 in int before checking (signed overflow for INT32_MIN, found by
+// fuzz/fuzz_lcm_decoders), so `count` consecutive strings from `offset` are walked and
+// checked against the buffer here first.
+bool strings_fit(const void* data, int size, int offset, int count) {
+  for (int i = 0; i < count; ++i) {
+    int32_t length = 0;
+    if (!read_int32(data, size, offset, &length)) return false;
+    if (length < 1 || int64_t{length} > int64_t{size} - offset - 4) return false;
+    offset += 4 + length;
+  }
+  return true;
+}
+constexpr int kOperatorStringOffset = kHashBytes + 8 + 8;     // request
+constexpr int kSafetyEventStringOffset = kHashBytes + 8 + 8;  // from_mode, to_mode, reason
+
 template <typename Msg>
 DecodeError decode_checked(const void* data, int size, Msg* msg) {
   if (data == nullptr || size < kHashBytes) return DecodeError::kMalformed;
@@ -103,9 +119,11 @@ DecodeError decode_bytes(const void* data, int size, handoff_lcm::command_t* msg
   return decode_checked(data, size, msg);
 }
 DecodeError decode_bytes(const void* data, int size, handoff_lcm::operator_t* msg) {
+  if (!strings_fit(data, size, kOperatorStringOffset, 1)) return DecodeError::kMalformed;
   return decode_checked(data, size, msg);
 }
 DecodeError decode_bytes(const void* data, int size, handoff_lcm::safety_event_t* msg) {
+  if (!strings_fit(data, size, kSafetyEventStringOffset, 3)) return DecodeError::kMalformed;
   return decode_checked(data, size, msg);
 }
 

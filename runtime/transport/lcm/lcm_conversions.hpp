@@ -29,7 +29,12 @@ enum class DecodeError {
 const char* to_string(DecodeError error);
 
 inline int64_t ns_to_utime(int64_t time_ns) { return time_ns / 1000; }
-inline int64_t utime_to_ns(int64_t utime) { return utime * 1000; }
+// Saturating: a sender's absurd utime must not overflow (UB) in the receiver (found by
+// fuzz/fuzz_lcm_decoders).
+inline int64_t utime_to_ns(int64_t utime) {
+  constexpr int64_t kMax = INT64_MAX / 1000;
+  return utime > kMax ? INT64_MAX : utime < -kMax ? INT64_MIN : utime * 1000;
+}
 
 // Bytes -> message with the pre-decode bounds checks. `msg` keeps its capacity.
 DecodeError decode_bytes(const void* data, int size, handoff_lcm::robot_state_t* msg);
