@@ -1,7 +1,7 @@
 """`handoff motion ...`: convert, inspect, synth, retarget, filter, render, manifest.
 
   handoff motion convert IN --out OUT.npz [--from FMT] [--to FMT] [--fps F] [--quat-order xyzw|wxyz]
-  handoff motion synth squat|reach|squat_reach --out F.npz
+  handoff motion synth squat|reach|reach2|squat-reach|squat-reach2|bimanual-hold --out F.npz
   handoff motion retarget getup_faceup|getup_facedown|PATH.txt --out F.npz [--fps 50] [--info J.json]
   handoff motion filter IN --out OUT.npz [--report R.json] [--plot P.png] [--delta D] [--h-tgt H]
   handoff motion inspect IN
@@ -64,12 +64,36 @@ def _config(args):
 
 
 def cmd_synth(args) -> int:
-    from handoff_tools.motion.clip import save_npz
-    from handoff_tools.motion.synth import synth
+    import numpy as np
 
-    clip = synth(args.kind, fps=args.fps)
+    from handoff_tools.motion.clip import save_npz
+    from handoff_tools.motion.synth import LegIK, synth_with_info
+
+    kind = args.kind
+    if getattr(args, "hands", None) == 2 and kind in ("squat-reach", "squat_reach"):
+        kind = "squat-reach2"
+    kw = {k: getattr(args, k) for k in ("duration", "depth", "sit_back", "target", "side", "width")
+          if getattr(args, k, None) is not None}
+    try:
+        clip, info = synth_with_info(kind, fps=args.fps, **kw)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     save_npz(clip, args.out)
-    print(f"wrote {args.out}: {args.kind}, {clip.num_frames} frames at {clip.fps:g} fps")
+    msg = f"wrote {args.out}: {info.kind}, {clip.num_frames} frames at {clip.fps:g} fps"
+    if info.palm_targets:
+        from handoff_tools.motion.kinematics import default_kinematics
+
+        kin = default_kinematics()
+        ik = LegIK(kin)
+        err = 0.0
+        for i in range(*info.hold):
+            P = ik.palm_positions(kin.q_pin(clip.root_pos[i], clip.root_quat[i], clip.joint_pos[i]))
+            err = max(err, *(float(np.linalg.norm(P[h] - tg[i])) for h, tg in info.palm_targets.items()))
+        msg += f"; hold frames {info.hold[0]}-{info.hold[1] - 1}, max palm error {err * 1000:.1f} mm"
+        if err > 0.02:
+            msg += " (target out of reach: best effort)"
+    print(msg)
     return 0
 
 
@@ -205,10 +229,22 @@ def add_motion_parser(subparsers) -> argparse.ArgumentParser:
         p.add_argument("--aabb-frame", choices=("feet", "world"), default=None)
         p.add_argument("--plot", default=None, help="PNG of h and root height over time")
 
-    s = sub.add_parser("synth", help="procedural clip (IK, feet planted)")
-    s.add_argument("kind", choices=("squat", "reach", "squat_reach"))
+    from handoff_tools.motion.synth import ALIASES, KINDS
+
+    s = sub.add_parser("synth", help="procedural clip (IK, feet planted, minimum-jerk timing)")
+    s.add_argument("kind", choices=KINDS + tuple(ALIASES))
     s.add_argument("--out", required=True)
     s.add_argument("--fps", type=float, default=50.0)
+    s.add_argument("--duration", type=float, default=None, help="total seconds (sets the hold phase)")
+    s.add_argument("--depth", type=float, default=None, help="squat kinds: pelvis drop (m, default 0.36)")
+    s.add_argument("--sit-back", dest="sit_back", type=float, default=None,
+                   help="squat kinds: pelvis shift behind the stance (m)")
+    s.add_argument("--target", type=float, nargs=3, metavar=("X", "Y", "Z"), default=None,
+                   help="reach kinds: palm offset from rest (forward, toward the midline, up; m); "
+                        "bimanual-hold: box centre (m, soles at z = 0)")
+    s.add_argument("--side", choices=("left", "right"), default=None, help="one-handed kinds: which hand")
+    s.add_argument("--hands", type=int, choices=(1, 2), default=None, help="squat-reach: 2 = squat-reach2")
+    s.add_argument("--width", type=float, default=None, help="bimanual-hold: palm distance (m, default 0.30)")
     s.set_defaults(motion_func=cmd_synth)
 
     def source(p):
