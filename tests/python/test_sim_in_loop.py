@@ -14,12 +14,10 @@ on the band, then the holosoma walker under vx = 0.5 m/s for 4 s of policy time.
      * tick_telemetry_t's obs_us / policy_us / tick_us are wall-clock measurements of
        the controller; they are zeroed in both logs before comparing (the message is
        re-encoded, every other field stays as logged);
-     * the shutdown tail. The CLI stops the processes with signals at wall-clock
-       moments, so whether the bridge had published one more robot state (and the
-       runtime answered it with its shutdown damping reply) before its SIGTERM differs
-       between runs. So on every channel the two runs' messages must be identical in
-       order up to the shorter one's end, and one run may have at most ONE extra
-       message at the end (the last robot states differ by at most one tick).
+     * the shutdown tail. A lockstep run ends on the CLI's own operator damp at a
+       chosen tick, so every message up to the signals is determined; after it the
+       processes are stopped with signals at wall-clock moments, so one run may have
+       published at most ONE more (damped) message per channel than the other.
      Order is compared within each channel, not across channels: different processes
      publish them, so e.g. the bridge's next state can overtake the runtime's
      telemetry of the previous tick in the log.
@@ -177,8 +175,10 @@ def test_walker_walks_forward_without_falling(two_runs):
     dy = walking[-1].base_pos[1] - walking[0].base_pos[1]
     assert dx > 0.5 and abs(dy) < 0.5 * dx, (dx, dy)
     assert min(s.base_pos[2] for s in walking) > 0.5, "the pelvis dropped: the robot fell"
-    # no safety transition other than the shutdown damping after stand-up -> policy
-    assert all(e["reason"].startswith("shutdown") for e in report["safety_events"][2:]), report["safety_events"]
+    # no safety transition after stand-up -> policy other than the planned end: the CLI's
+    # operator damp (lockstep) or the runtime's shutdown damping
+    assert all(e["reason"] in ("operator damp",) or e["reason"].startswith("shutdown")
+               for e in report["safety_events"][2:]), report["safety_events"]
     assert len(policy_ticks) >= int(POLICY_SECONDS * 500) - 5
 
 
@@ -215,4 +215,5 @@ def test_two_lockstep_runs_give_bit_identical_logs(two_runs):
     # The planner stops first; the runtime's shutdown then answers up to 10 more states
     # with damping without waiting for commands (kShutdownDampingTicks in app/main.cpp).
     assert min(len(ca["HANDOFF_COMMAND"]), len(cb["HANDOFF_COMMAND"])) >= shared_tick - 11
-    assert len(ca["HANDOFF_SAFETY_EVENT"]) >= 2 and len(ca["HANDOFF_OPERATOR"]) == 2
+    # start, band_off and the closing damp (lockstep ends on a damp of its own)
+    assert len(ca["HANDOFF_SAFETY_EVENT"]) >= 3 and len(ca["HANDOFF_OPERATOR"]) == 3

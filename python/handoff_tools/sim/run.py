@@ -66,6 +66,7 @@ FIRST_STATE_TIMEOUT_S = 20.0     # wall time to wait for the bridge's first stat
 STALL_TIMEOUT_S = 5.0            # wall time without a new state -> error
 POLICY_START_MARGIN_S = 10.0     # sim time beyond the stand-up duration to reach POLICY
 STOP_TIMEOUT_S = 5.0
+LOCKSTEP_DAMP_TICKS = 20         # damped states answered at the end of a lockstep run
 NETNS_CHOICES = ("private", "host", "inside")
 
 
@@ -255,6 +256,7 @@ class _StepState:
     next_progress_t: float = 0.0
     announced_standing: bool = False
     operator_in_charge: bool = False   # a keyboard operator request was sent
+    damp_ticks_left: int = -1          # lockstep ending: damped states still to answer
 
 
 class SimSession:
@@ -489,13 +491,23 @@ class SimSession:
             return False
         t_policy = t - self.policy_start_t
         command = source.command_at(t_policy)
+        done = t_policy >= self.opts.duration_s or source.quit_requested
+        if done and self.opts.lockstep and st.damp_ticks_left < 0:
+            # End on a tick of our choosing: damp, then answer a few damped states, so
+            # the end of a lockstep run replays too (a signal lands at a random tick).
+            print("[sim] stopping (damping)", flush=True)
+            self._publish_operator("damp", utime)
+            st.damp_ticks_left = LOCKSTEP_DAMP_TICKS
         if command_due:
             self._publish_command(command, utime)
             st.next_command_t = t + COMMAND_PERIOD_S
-        if t >= st.next_progress_t:
+        if t >= st.next_progress_t and st.damp_ticks_left < 0:
             self._print_progress(t, command)
             st.next_progress_t += PROGRESS_PERIOD_S
-        if t_policy >= self.opts.duration_s or source.quit_requested:
+        if st.damp_ticks_left >= 0:
+            st.damp_ticks_left -= 1
+            return st.damp_ticks_left < 0
+        if done:
             print("[sim] stopping", flush=True)
             return True
         return False
