@@ -118,6 +118,10 @@ class EpisodeConfig:
     band_damping: float = BAND_DAMPING
     band_height: float = BAND_HEIGHT
     fall_height_m: float = FALL_HEIGHT_M
+    # One configured Controller per Episode, re-initialised by `activate()` each reset
+    # (bit-identical trials, tests/python/test_eval_episode.py); False = configure a fresh
+    # Controller every reset (rebuilds the ONNX session: ~0.2-1.2 s per trial).
+    reuse_controller: bool = True
 
 
 class Episode:
@@ -186,6 +190,7 @@ class Episode:
         self.neg_effort = -self.effort
         self.pre_policy_command = np.concatenate([[0.0, 0.0, 0.0], self.hold[3:]])
         self._policy_mode = rt.SafetyMode.POLICY
+        self.ctl = None
 
     @staticmethod
     def robot_root_body(ry: dict) -> str:
@@ -197,12 +202,18 @@ class Episode:
 
     # ------------------------------------------------------------------ lifecycle
     def reset(self) -> None:
-        """Fresh physics at the stand keyframe, a fresh controller, band anchored above."""
+        """Fresh physics at the stand keyframe, a re-initialised controller, band anchored above.
+
+        The controller is configured once (ONNX session, stages) and `activate(0)` resets
+        all its run state (safety, fault monitor, command gate, tracker; observation
+        history, last action and policy tick on entering POLICY), so a reused controller
+        behaves exactly as a fresh one (`reuse_controller=False` builds a fresh one)."""
         mj = self._mj
         mj.mj_resetDataKeyframe(self.model, self.data, self.key)
         mj.mj_forward(self.model, self.data)
-        self.ctl = self._rt.Controller()
-        self.ctl.configure(self.robot, self.contract, self.controller_config)
+        if self.ctl is None or not self.cfg.reuse_controller:
+            self.ctl = self._rt.Controller()
+            self.ctl.configure(self.robot, self.contract, self.controller_config)
         self.ctl.activate(0)
         self.state = self._rt.RobotState(self.n)
         self.tick = 0

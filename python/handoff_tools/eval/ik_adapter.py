@@ -4,8 +4,9 @@ mink QP over the full model:
   * two `RelativeFrameTask`s, left/right_wrist_yaw_link rooted at the pelvis body,
     position only (orientation cost 0), cost 10, Levenberg-Marquardt damping 1e-3;
   * a `PostureTask` (cost 1e-4) toward the bent-elbow ready pose;
-  * every non-arm DoF (free base, legs, waist) hard-frozen: `DofFreezingTask` passed as an
-    equality constraint, so only the 14 arm joints move;
+  * every non-arm DoF (free base, legs, waist) hard-frozen, so only the 14 arm joints move:
+    by default eliminated from the QP (their step is 0; same optimum as mink's
+    `DofFreezingTask` equality, which `IKConfig(reduced_qp=False)` uses, ~1e-8 rad apart);
   * joint limits from the MJCF (`ConfigurationLimit`);
   * solver damping 0.1, up to 30 iterations per call, one call per policy step (50 Hz);
   * `daqp`, falling back to `quadprog`; when both fail (infeasible QP) the call holds the
@@ -63,6 +64,7 @@ class IKConfig:
     max_step_rad: float = 0.1     # per-iteration joint step clamp (Gauss-Newton steps overshoot far targets)
     stall_tol: float = 1e-4       # stop when an iteration improves the worst wrist error < this (m)
     lowpass_tau_s: float = 0.0
+    reduced_qp: bool = True       # eliminate the frozen DoFs from the QP (same optimum; False: mink.build_ik)
     ready_pose: dict = field(default_factory=lambda: dict(READY_POSE))
 
     def to_dict(self) -> dict:
@@ -87,6 +89,7 @@ class DiffIKArms:
         self.other_qadr = self.motor_qadr[self.other_motor_indices]
         arm_dofs = {int(model.jnt_dofadr[jid[i]]) for i in self.arm_motor_indices}
         self.frozen_dofs = [d for d in range(model.nv) if d not in arm_dofs]
+        self.arm_dofs = np.array(sorted(arm_dofs))
         self.other_range = np.array([model.jnt_range[jid[i]] for i in self.other_motor_indices])
         self.ready = np.array([cfg.ready_pose.get(names[i], 0.0) for i in self.arm_motor_indices])
 
@@ -100,6 +103,10 @@ class DiffIKArms:
         self.posture = mink.PostureTask(model, cost=cfg.posture_cost)
         self.freeze = mink.DofFreezingTask(model, dof_indices=self.frozen_dofs)
         self.limits = [mink.ConfigurationLimit(model)]
+        # The reduced QP (see `_solve`): the limit rows that bound an arm DoF.
+        G_full = self.limits[0].compute_qp_inequalities(self.configuration, 1.0 / cfg.rate_hz).G
+        self._limit_rows = np.flatnonzero(np.any(G_full[:, self.arm_dofs] != 0.0, axis=1))
+        self._G_arm = np.ascontiguousarray(G_full[np.ix_(self._limit_rows, self.arm_dofs)])
         self.dt = 1.0 / cfg.rate_hz
         self.stats = {"calls": 0, "iterations": 0, "fallbacks": 0, "infeasible": 0}
         self.targets = (np.zeros(3), np.zeros(3))
@@ -126,17 +133,17 @@ class DiffIKArms:
 
     def errors(self) -> np.ndarray:
         """Position error norms of the two wrists in the IK's own configuration."""
-        out = []
-        for frame, p in zip(WRIST_FRAMES, self.targets):
-            T = self.configuration.get_transform(frame, "body", ROOT_FRAME, "body")
-            out.append(float(np.linalg.norm(T.translation() - p)))
-        return np.array(out)
+        return self._errors(self._wrist_transforms())
+
+    def _wrist_transforms(self) -> list:
+        return [self.configuration.get_transform(frame, "body", ROOT_FRAME, "body") for frame in WRIST_FRAMES]
+
+    def _errors(self, transforms) -> np.ndarray:
+        return np.array([float(np.linalg.norm(T.translation() - p)) for T, p in zip(transforms, self.targets)])
 
     def step(self, q_motor=None) -> np.ndarray:
         """One 50 Hz call: refresh the frozen DoFs, iterate, return the arm targets."""
-        import qpsolvers
-
-        mink, c, cfg = self.mink, self.configuration, self.cfg
+        c, cfg = self.configuration, self.cfg
         self.stats["calls"] += 1
         q = c.q.copy()
         if q_motor is not None:
@@ -145,22 +152,20 @@ class DiffIKArms:
         tasks = [*self.tasks, self.posture]
         previous = np.inf
         for _ in range(cfg.max_iters):
-            worst = float(np.max(self.errors()))
+            transforms = self._wrist_transforms()
+            worst = float(np.max(self._errors(transforms)))
             if worst < cfg.pos_tol or previous - worst < cfg.stall_tol:
                 break
             previous = worst
-            self._retarget_orientation()
-            problem = mink.build_ik(c, tasks, self.dt, cfg.solver_damping, self.limits, [self.freeze])
-            result = qpsolvers.solve_problem(problem, solver=cfg.solver)
-            if not result.found and cfg.fallback_solver:
+            self._retarget_orientation(transforms)
+            dq, fell_back = self._solve(tasks)
+            if fell_back:
                 self.stats["fallbacks"] += 1
-                result = qpsolvers.solve_problem(problem, solver=cfg.fallback_solver)
-            if not result.found or result.x is None:
+            if dq is None:
                 self.stats["infeasible"] += 1
                 c.update(q)            # hold the last target: undo this call's partial steps
                 break
             self.stats["iterations"] += 1
-            dq = result.x
             biggest = float(np.max(np.abs(dq)))
             if cfg.max_step_rad > 0 and biggest > cfg.max_step_rad:
                 dq = dq * (cfg.max_step_rad / biggest)
@@ -175,7 +180,37 @@ class DiffIKArms:
             self.filtered = self.output.copy()
         return self.filtered.copy()
 
-    def _retarget_orientation(self) -> None:
+    def _solve(self, tasks) -> tuple[np.ndarray | None, bool]:
+        """One differential-IK QP: mink's objective (tasks + solver damping) and
+        configuration limits, with the frozen DoFs eliminated instead of passed as the
+        `DofFreezingTask` equality (`reduced_qp`, the default): the equality forces
+        their step to zero, so substituting zero gives the same QP on the 14 arm DoFs
+        (same optimum) for a 14-variable box-constrained solve instead of 35 variables,
+        58 inequalities and 21 equalities. Returns (full-size step or None, fell back)."""
+        import qpsolvers
+
+        mink, c, cfg = self.mink, self.configuration, self.cfg
+        if cfg.reduced_qp:
+            H, g = _qp_objective(c, tasks, cfg.solver_damping)
+            h = self.limits[0].compute_qp_inequalities(c, self.dt).h[self._limit_rows]
+            a = self.arm_dofs
+            problem = qpsolvers.Problem(np.ascontiguousarray(H[np.ix_(a, a)]), g[a], self._G_arm, h)
+        else:
+            problem = mink.build_ik(c, tasks, self.dt, cfg.solver_damping, self.limits, [self.freeze])
+        result = qpsolvers.solve_problem(problem, solver=cfg.solver)
+        fell_back = False
+        if not result.found and cfg.fallback_solver:
+            fell_back = True
+            result = qpsolvers.solve_problem(problem, solver=cfg.fallback_solver)
+        if not result.found or result.x is None:
+            return None, fell_back
+        if not cfg.reduced_qp:
+            return result.x, fell_back
+        dq = np.zeros(self.model.nv)
+        dq[self.arm_dofs] = result.x
+        return dq, fell_back
+
+    def _retarget_orientation(self, transforms=None) -> None:
         """Position-only tracking: the target's rotation = the wrist's current rotation.
 
         mink's frame error is the SE(3) log, whose translational part mixes in the
@@ -183,9 +218,9 @@ class DiffIKArms:
         the position error away from the straight difference and the QP converges to the
         wrong point for far targets. Matching the rotation each iteration makes the error
         exactly the position difference."""
-        SE3, SO3 = self.mink.SE3, self.mink.SO3
-        for task, frame, p in zip(self.tasks, WRIST_FRAMES, self.targets):
-            T = self.configuration.get_transform(frame, "body", ROOT_FRAME, "body")
+        SE3 = self.mink.SE3
+        transforms = transforms if transforms is not None else self._wrist_transforms()
+        for task, T, p in zip(self.tasks, transforms, self.targets):
             task.set_target(SE3.from_rotation_and_translation(T.rotation(), p))
 
     def frozen_q(self) -> np.ndarray:
@@ -200,6 +235,12 @@ class DiffIKArms:
         lo, hi = self.other_range[:, 0], self.other_range[:, 1]
         has = hi > lo
         return np.where(has, np.clip(q_other, lo + 1e-6, hi - 1e-6), q_other)
+
+
+def _qp_objective(configuration, tasks, damping):
+    """mink's own QP objective assembly (what `mink.build_ik` uses)."""
+    import importlib
+    return importlib.import_module("mink.solve_ik")._compute_qp_objective(configuration, tasks, damping)
 
 
 def ik_adapter_factory(config: IKConfig | None = None):

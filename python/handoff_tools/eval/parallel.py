@@ -1,6 +1,7 @@
 """Worker processes for the protocols: one Episode per worker (spawn), trials as jobs.
 
-Each trial starts from `Episode.stand_up()` (fresh physics and controller), so a trial's
+Each trial starts from `Episode.stand_up()` (fresh physics; the worker's one configured
+controller re-initialised by `activate()`, bit-identical to a fresh one), so a trial's
 result depends only on its inputs: the same for any worker count, order or resume point.
 """
 
