@@ -1,6 +1,7 @@
 """Shared fixtures: repo paths on sys.path so `handoff_tools` imports without installing."""
 
 import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -32,3 +33,18 @@ def requires_runtime_binary():
     """Sim-in-the-loop tests need the C++ build; skip cleanly without it."""
     if not RUNTIME_BINARY.is_file():
         pytest.skip(f"{RUNTIME_BINARY} not built (make build)")
+
+
+def skip_unless_sim_available(*binaries: Path) -> None:
+    """Multi-process tests need the built binaries, private user+network namespaces
+    (`unshare -rn`: LCM multicast stays on a loopback of the test's own) and lcm."""
+    missing = [p.name for p in binaries if not Path(p).is_file()]
+    if missing:
+        pytest.skip(f"{missing} not built (make build)")
+    try:
+        ok = subprocess.run(["unshare", "-rn", "true"], capture_output=True, timeout=10).returncode == 0
+    except (OSError, subprocess.TimeoutExpired):
+        ok = False
+    if not ok:
+        pytest.skip("user/network namespaces unavailable (`unshare -rn true` fails)")
+    pytest.importorskip("lcm")

@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import HOLOSOMA_CONTRACT, REPO_ROOT, ROBOT_YAML
+from conftest import HOLOSOMA_CONTRACT, REPO_ROOT, ROBOT_YAML, skip_unless_sim_available
 
 RUNTIME = REPO_ROOT / "build" / "release" / "runtime" / "handoff-runtime"
 RUNTIME_YAML = REPO_ROOT / "config" / "runtime" / "sim.yaml"
@@ -57,15 +57,7 @@ def pump(lc, seconds):
 
 
 def _skip_unless_namespaces():
-    if not RUNTIME.is_file():
-        pytest.skip(f"{RUNTIME} not built (make build)")
-    try:
-        ok = subprocess.run(["unshare", "-rn", "true"], capture_output=True, timeout=10).returncode == 0
-    except (OSError, subprocess.TimeoutExpired):
-        ok = False
-    if not ok:
-        pytest.skip("user/network namespaces unavailable (`unshare -rn true` fails)")
-    pytest.importorskip("lcm")
+    skip_unless_sim_available(RUNTIME)
 
 
 def run_driver(tmp_path, name, body, args, timeout=60):

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import REPO_ROOT
+from conftest import REPO_ROOT, skip_unless_sim_available
 
 BUILD_DIR = Path(os.environ.get("HANDOFF_BUILD_DIR", REPO_ROOT / "build" / "release"))
 RUNTIME = BUILD_DIR / "runtime" / "handoff-runtime"
@@ -127,16 +127,7 @@ print(json.dumps({"events": events, "last": last, "policy_t": policy_t, "runtime
 
 
 def _skip_unless_available(dds=False):
-    missing = [p.name for p in (RUNTIME, BRIDGE, SCENE) if not p.is_file()]
-    if missing:
-        pytest.skip(f"{missing} not built under {BUILD_DIR} (make build)")
-    try:
-        ok = subprocess.run(["unshare", "-rn", "true"], capture_output=True, timeout=10).returncode == 0
-    except (OSError, subprocess.TimeoutExpired):
-        ok = False
-    if not ok:
-        pytest.skip("user/network namespaces unavailable (`unshare -rn true` fails)")
-    pytest.importorskip("lcm")
+    skip_unless_sim_available(RUNTIME, BRIDGE, SCENE)
     if dds and b"dds_create_participant" not in RUNTIME.read_bytes():
         pytest.skip("this build has no DDS transport")
 
