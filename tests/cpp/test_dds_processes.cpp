@@ -4,6 +4,8 @@
 // LCM (planner/operator/telemetry) runs on the namespace's own multicast route.
 #include <gtest/gtest.h>
 
+#include "process_support.hpp"
+
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -14,32 +16,14 @@
 #include <sstream>
 #include <string>
 
+namespace handoff {
 namespace {
 
-bool namespaces_available() { return std::system("unshare -rn true >/dev/null 2>&1") == 0; }
-bool binaries_built() {
-  return std::filesystem::exists(HANDOFF_SIM_BRIDGE_EXE) && std::filesystem::exists(HANDOFF_RUNTIME_EXE);
-}
+using test::binaries_built;
+using test::namespaces_available;
 
 std::string run_in_namespace(const std::string& body, int* exit_code) {
-  const std::filesystem::path dir_path =
-      std::filesystem::temp_directory_path() / ("handoff_dds_ns_" + std::to_string(::getpid()));
-  const std::string dir = dir_path.string();
-  std::filesystem::create_directories(dir);
-  const std::string script = dir + "/run.sh";
-  std::ofstream(script) << "set -u\n"
-                        << "ip link set lo up && ip link set lo multicast on && ip route add 239.0.0.0/8 dev lo || exit 97\n"
-                        << "cd '" << HANDOFF_SOURCE_DIR << "'\n"
-                        << "LOG='" << dir << "'\n"
-                        << body;
-  FILE* pipe = popen(("unshare -rn sh '" + script + "' 2>&1").c_str(), "r");
-  std::string output;
-  char buffer[4096];
-  while (pipe != nullptr && std::fgets(buffer, sizeof(buffer), pipe) != nullptr) output += buffer;
-  const int status = pipe != nullptr ? pclose(pipe) : -1;
-  *exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  std::filesystem::remove_all(dir);
-  return output;
+  return test::run_in_namespace(body, exit_code, "dds_ns");
 }
 
 std::string script(bool lockstep, double duration) {
@@ -103,3 +87,5 @@ TEST(DdsProcesses, FreeRunningOverDds) {
   EXPECT_GT(std::stoi(find(out, "commands (\\d+), stale")), 500) << out;
   EXPECT_EQ(find(out, "dropped (\\d+)\\n"), "0") << out;
 }
+
+}  // namespace handoff

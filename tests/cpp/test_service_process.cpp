@@ -7,6 +7,8 @@
 // validation (exit 2, one line naming the file and the field).
 #include <gtest/gtest.h>
 
+#include "process_support.hpp"
+
 #include <sys/socket.h>
 #include <sys/un.h>
 #include <sys/wait.h>
@@ -27,18 +29,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
-bool namespaces_available() { return std::system("unshare -rn true >/dev/null 2>&1") == 0; }
-bool binaries_built() { return fs::exists(HANDOFF_SIM_BRIDGE_EXE) && fs::exists(HANDOFF_RUNTIME_EXE); }
-
-std::string run_shell(const std::string& command, int* exit_code) {
-  FILE* pipe = popen((command + " 2>&1").c_str(), "r");
-  std::string output;
-  char buffer[4096];
-  while (pipe != nullptr && std::fgets(buffer, sizeof(buffer), pipe) != nullptr) output += buffer;
-  const int status = pipe != nullptr ? pclose(pipe) : -1;
-  *exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return output;
-}
+using handoff::test::binaries_built;
+using handoff::test::namespaces_available;
+using handoff::test::run_shell;
 
 std::string read_file(const std::string& path) {
   std::ifstream in(path);

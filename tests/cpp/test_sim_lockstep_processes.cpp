@@ -4,6 +4,8 @@
 // network. Skipped where user namespaces are unavailable.
 #include <gtest/gtest.h>
 
+#include "process_support.hpp"
+
 #include <sys/wait.h>
 
 #include <cstdio>
@@ -13,38 +15,14 @@
 #include <sstream>
 #include <string>
 
+namespace handoff {
 namespace {
 
-bool namespaces_available() {
-  return std::system("unshare -rn true >/dev/null 2>&1") == 0;
-}
+using test::binaries_built;
+using test::namespaces_available;
 
-bool binaries_built() {
-  return std::filesystem::exists(HANDOFF_SIM_BRIDGE_EXE) && std::filesystem::exists(HANDOFF_RUNTIME_EXE);
-}
-
-// Runs `body` as a shell script inside a fresh namespace; returns its combined output.
 std::string run_in_namespace(const std::string& body, int* exit_code) {
-  const std::filesystem::path dir_path =
-      std::filesystem::temp_directory_path() / ("handoff_ns_" + std::to_string(::getpid()));
-  const std::string dir = dir_path.string();
-  std::filesystem::create_directories(dir);
-  const std::string script = dir + "/run.sh";
-  std::ofstream(script) << "set -u\n"
-                        << "ip link set lo up && ip link set lo multicast on && ip route add 239.0.0.0/8 dev lo || exit 97\n"
-                        << "cd '" << HANDOFF_SOURCE_DIR << "'\n"
-                        << "LOG='" << dir << "'\n"
-                        << body;
-  std::ostringstream command;
-  command << "unshare -rn sh '" << script << "' 2>&1";
-  FILE* pipe = popen(command.str().c_str(), "r");
-  std::string output;
-  char buffer[4096];
-  while (pipe != nullptr && std::fgets(buffer, sizeof(buffer), pipe) != nullptr) output += buffer;
-  const int status = pipe != nullptr ? pclose(pipe) : -1;
-  *exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  std::filesystem::remove_all(dir);
-  return output;
+  return test::run_in_namespace(body, exit_code, "ns");
 }
 
 // Built with a stream: GCC 12 reports a false -Wrestrict on chained std::string `+`.
@@ -106,3 +84,5 @@ TEST(SimLockstepProcesses, ConfigErrorsExitWithCodeTwo) {
 }
 
 }  // namespace
+
+}  // namespace handoff
