@@ -24,6 +24,9 @@ def add_parsers(sub) -> None:
     train.add_argument("--distill", choices=("walker", "handoff", "loco-recovery"), default="walker")
     train.add_argument("--teacher", action="append", default=[], metavar="NAME=RUN_OR_CHECKPOINT",
                        help="a trained teacher for distillation: loco=DIR, amp=DIR, wbc=DIR (repeatable)")
+    train.add_argument("--cpu-demo", action="store_true",
+                       help="CPU demonstration preset: fixed lr 3e-4 (no adaptive-KL schedule), student "
+                            "sigma init 0.5 (the teacher's); see rl/config.py CPU_DEMO")
     train.add_argument("--device", default=None, help="cpu or cuda:0 (default: cuda if available)")
     train.add_argument("--stability", action="store_true", help="add the B.5 stability reward stack (student, teacher-wbc)")
     train.set_defaults(func=cmd_train)
@@ -37,7 +40,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     os.environ.setdefault("WANDB_MODE", "disabled")
     import torch
 
-    from handoff_training.rl.config import SMOKE, SMOKE_PPO, TrainCfg
+    from handoff_training.rl.config import CPU_DEMO, CPU_DEMO_PPO, SMOKE, SMOKE_PPO, TrainCfg
     from handoff_training.rl.trainer import Trainer
 
     if args.task == "teacher-wbc":   # PPO on the WBC motion-tracking task (tasks/wbc_env.py)
@@ -64,6 +67,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         cfg = TrainCfg(task=args.task, distill=args.distill, stability=args.stability)
     if args.smoke:
         cfg = replace(cfg, **SMOKE, ppo=replace(cfg.ppo, **SMOKE_PPO))
+    if getattr(args, "cpu_demo", False):
+        cfg = replace(cfg, **CPU_DEMO, ppo=replace(cfg.ppo, **CPU_DEMO_PPO))
     if args.num_envs:
         cfg = replace(cfg, ppo=replace(cfg.ppo, num_envs=args.num_envs))
     if args.iterations:
@@ -91,12 +96,14 @@ def cmd_train(args: argparse.Namespace) -> int:
 def _train_wbc(args: argparse.Namespace) -> int:
     import torch
 
-    from handoff_training.rl.config import SMOKE, SMOKE_PPO, TrainCfg
+    from handoff_training.rl.config import CPU_DEMO, CPU_DEMO_PPO, SMOKE, SMOKE_PPO, TrainCfg
     from handoff_training.tasks.wbc_env import make_wbc_trainer
 
     cfg = TrainCfg(task="teacher-wbc", stability=args.stability)
     if args.smoke:
         cfg = replace(cfg, **SMOKE, ppo=replace(cfg.ppo, **SMOKE_PPO))
+    if getattr(args, "cpu_demo", False):
+        cfg = replace(cfg, **CPU_DEMO, ppo=replace(cfg.ppo, **CPU_DEMO_PPO))
     if args.num_envs:
         cfg = replace(cfg, ppo=replace(cfg.ppo, num_envs=args.num_envs))
     if args.iterations:

@@ -34,8 +34,23 @@ class TrainCfg:
     ablation: str | None = None        # a Table 1a row (handoff_training.ablations); distill = "ablation"
     stability: bool = False            # B.5 stability stack on this policy's rewards
     wbc_teacher: str | None = None     # teacher-wbc checkpoint (model_N.pt) for distillation
+    student_init_std: float = 1.0      # the student's shared sigma at init (appendix C.4: 1.0)
     ppo: PpoCfg = field(default_factory=PpoCfg)
 
 
 SMOKE = dict(max_iterations=3, save_interval=1)
 SMOKE_PPO = dict(num_envs=16, num_steps_per_env=8, num_mini_batches=2, num_learning_epochs=2)
+
+# `--cpu-demo` (explicit; the defaults above stay the paper's). With the adaptive schedule the KL
+# it watches is KL(rollout policy || current) accumulated over all 20 mini-batch steps of an
+# update: one Adam step at lr 1e-3 already moves this network by ~0.02 (Adam's first steps are
+# ~lr per weight, whatever the loss), so every later mini-batch sees KL > 2 x desired_kl and
+# divides lr by 1.5 -> 1e-5 within the first update; each update then spends its first ~10
+# mini-batches climbing back (x1.5 each) and the policy moves ~0.02 KL per update. The same
+# happens with the distillation term switched off, so it is the schedule, not the KL loss.
+# On a CPU budget of ~100 updates that trust region is the bottleneck (the 0.81/dim KL floor of
+# sigma 1.0 vs the teacher's 0.5 alone takes ~35 such updates to remove), so the demo uses a
+# fixed lr and starts sigma at the teacher's 0.5: updates are dominated by the (unclipped)
+# distillation KL, and PPO's ratio clip 0.2 still bounds the surrogate part.
+CPU_DEMO = dict(student_init_std=0.5)
+CPU_DEMO_PPO = dict(schedule="fixed", learning_rate=3e-4)

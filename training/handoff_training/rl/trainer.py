@@ -62,7 +62,7 @@ class Trainer:
         else:
             dcfg = {"walker": walker_distillation_cfg, "handoff": handoff_distillation_cfg,
                     "loco-recovery": loco_recovery_distillation_cfg}[cfg.distill](cfg.kl_anneal_updates)
-        self.actor = StudentActor(StudentCfg(num_experts=dcfg.num_experts)).to(device)
+        self.actor = StudentActor(StudentCfg(num_experts=dcfg.num_experts, init_std=cfg.student_init_std)).to(device)
         assert obs["actor"].shape[1] == self.actor.cfg.obs_dim, obs["actor"].shape
         self.critic = Critic(obs["critic"].shape[1]).to(device)
         self.opt = torch.optim.Adam(list(self.actor.parameters()) + list(self.critic.parameters()),
@@ -132,6 +132,7 @@ class Trainer:
                                                 "cmd", "rec")}
         teach: dict[str, list] = {k: [] for k in self.teachers}
         t_std = {}
+        self._vel_err: dict[str, float] = {}   # per-step mean command-tracking errors over the rollout
         for _ in range(T):
             with torch.no_grad():
                 a_obs, c_obs = obs["actor"].to(self.device), obs["critic"].to(self.device)
@@ -153,6 +154,10 @@ class Trainer:
             for t in self.teachers.values():
                 t.reset(done)
             self._track_episodes(rew, done, extras)
+            metrics = self.env.unwrapped.command_manager.get_term("handoff").metrics
+            for k in ("error_vel_xy", "error_wz"):
+                if k in metrics:
+                    self._vel_err[k] = self._vel_err.get(k, 0.0) + float(metrics[k].mean()) / T
             for k, v in zip(buf, (a_obs, c_obs, act, dist.log_prob(act).sum(-1), val, mu, rew, done.float(),
                                   cmd, rec)):
                 buf[k].append(v)
@@ -184,6 +189,8 @@ class Trainer:
             self._ep_ret[ids] = 0
             self._ep_len[ids] = 0
         log = extras.get("log", {})
+        if not log:      # mjlab fills extras["log"] only on steps with resets: keep the last one
+            return
         self._env_log = {k: float(v) for k, v in log.items() if isinstance(v, (int, float)) or
                          (torch.is_tensor(v) and v.numel() == 1)}
 
@@ -196,6 +203,7 @@ class Trainer:
         mb = n // ppo.num_mini_batches
         sums: dict[str, float] = {}
         count = 0
+        self.kl_trace: list[tuple[float, float]] = []   # (KL(rollout || current), lr) per mini-batch
         for _ in range(ppo.num_learning_epochs):
             perm = torch.randperm(n, device=self.device)
             for i in range(ppo.num_mini_batches):
@@ -235,6 +243,7 @@ class Trainer:
                 torch.nn.utils.clip_grad_norm_(self.actor.parameters(), ppo.max_grad_norm)
                 torch.nn.utils.clip_grad_norm_(self.critic.parameters(), ppo.max_grad_norm)
                 self.opt.step()
+                self.kl_trace.append((float(kl), self.lr))
                 logs = {"surrogate": surrogate.item(), "value": value_loss.item(), "entropy": entropy.item(),
                         "distill": distill.item(), "approx_kl": float(kl), **dlogs}
                 for j, e in enumerate(self.distill.cfg.experts):
@@ -272,6 +281,7 @@ class Trainer:
                 logs["episode_length"] = sum(n for _, n in finished) / len(finished)
                 self._finished = []
             logs["reward_per_step"] = float(data["rew"].mean())
+            logs.update(getattr(self, "_vel_err", {}))
             logs["env_steps_per_s"] = steps_per_iter / (t1 - t0)
             logs["collect_s"], logs["learn_s"] = t1 - t0, t2 - t1
             for k, v in {**logs, **{f"env/{k}": v for k, v in getattr(self, "_env_log", {}).items()}}.items():
@@ -280,7 +290,8 @@ class Trainer:
             eta = elapsed / done_iters * (end - self.iteration)
             print(f"[train] it {self.iteration}/{end}  {logs['env_steps_per_s']:.0f} env-steps/s "
                   f"(collect {t1 - t0:.1f}s learn {t2 - t1:.1f}s)  reward/step {logs['reward_per_step']:.3f}  "
-                  f"kl_body {logs.get('kl_body', float('nan')):.3f}  lr {self.lr:.2e}  "
+                  f"kl_body {logs.get('kl_body', float('nan')):.3f}  vel_err {logs.get('error_vel_xy', float('nan')):.3f}  "
+                  f"lr {self.lr:.2e}  "
                   f"elapsed {elapsed:.0f}s ETA {eta:.0f}s", flush=True)
             if self.iteration % self.cfg.save_interval == 0 or self.iteration == end:
                 self.save()
