@@ -70,7 +70,8 @@ def test_random_student_runs_in_sim(tmp_path):
     modes = [e["to"] for e in data["safety_events"]]
     assert modes[:2] == ["STAND_UP", "POLICY"], data["safety_events"]
     if not data["fell"]:   # a fall may end POLICY (damping); otherwise only the shutdown follows
-        assert all(e["reason"].startswith("shutdown") for e in data["safety_events"][2:]), data["safety_events"]
+        assert all(e["reason"].startswith(("shutdown", "operator damp")) for e in data["safety_events"][2:]), \
+            data["safety_events"]
 
     # Telemetry straight from the log: the policy runs on every 10th tick in POLICY mode.
     import lcm

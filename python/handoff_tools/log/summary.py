@@ -95,9 +95,10 @@ def summarize_log(path: str | Path, topics: Topics = Topics(), tracker_rate_hz: 
     matched = sorted(set(timing.state_log_us) & set(timing.command_log_us))
     state_to_command = [timing.command_log_us[t] - timing.state_log_us[t] for t in matched]
 
-    # Faults: transitions into DAMP other than the orderly shutdown.
+    # Faults: transitions into DAMP other than the orderly shutdown or an operator's
+    # request (a lockstep `handoff sim` run ends on an operator damp of its own).
     faults = [e for e in physics.safety_events if e["to"] == DAMP_MODE_NAME and e["from"] != DAMP_MODE_NAME
-              and not e["reason"].startswith("shutdown")]
+              and not e["reason"].startswith(("shutdown", "operator"))]
     summary = {
         "log": str(path),
         "wall_duration_s": round((timing.last_log_us - timing.first_log_us) / 1e6, 3) if timing.first_log_us else 0.0,
