@@ -15,6 +15,7 @@
 namespace py = pybind11;
 using namespace handoff;
 void bind_cop_filter(py::module_& m);  // bind_cop_filter.cpp
+void bind_sim(py::module_& m);         // bind_sim.cpp
 
 namespace {
 
@@ -225,4 +226,5 @@ PYBIND11_MODULE(_runtime, m) {
           },
           py::arg("state"), py::arg("command"), py::arg("last_action"));
   bind_cop_filter(m);
+  bind_sim(m);
 }

@@ -21,7 +21,7 @@ def test_episode_is_deterministic_and_releases_the_band():
     for field in ("t", "base_pos", "base_quat", "twist", "wrist_left", "wrist_right", "mode"):
         np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
     assert not ep1.band and ep1.policy_start_tick is not None
-    assert np.all(ep1.data.xfrc_applied == 0.0)
+    assert np.all(ep1.xfrc_applied == 0.0)
     assert not a.fell and np.all(a.mode == 2)          # POLICY throughout
     # Pelvis-frame wrists near the contract's default wrist command at the start.
     np.testing.assert_allclose(a.wrist_left[0], ep1.hold[4:7], atol=0.08)

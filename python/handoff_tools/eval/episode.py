@@ -122,6 +122,18 @@ class EpisodeConfig:
     # (bit-identical trials, tests/python/test_eval_episode.py); False = configure a fresh
     # Controller every reset (rebuilds the ONNX session: ~0.2-1.2 s per trial).
     reuse_controller: bool = True
+    # Step in C++ (`_runtime.EpisodeStepper`: the bridge's MujocoSim + the Controller,
+    # N ticks per call, Python only at the planner/policy rate); False = the Python tick
+    # loop `_tick()`. Same physics (trajectories agree to ~1e-13, tests/python/
+    # test_eval_stepper.py) as long as the band's levelling torque is off, as below.
+    cpp_stepper: bool = True
+    # The bridge's band also levels the pelvis during stand-up (MujocoSimOptions
+    # band_level_*: 300 N m/rad, 30 N m s/rad); the Python loop never had it, and the
+    # published eval numbers were produced without it, so it stays off here (0 = off).
+    # With the bridge's values the robot enters POLICY at the same tick but in a different
+    # posture, and the trials' drift/errors change by cm (C++ path only).
+    band_level_stiffness: float = 0.0
+    band_level_damping: float = 0.0
 
 
 class Episode:
@@ -147,6 +159,7 @@ class Episode:
         self.hold = self._hold_command()
 
         self.model = mujoco.MjModel.from_xml_path(str(ensure_scene(Path(cfg.robot_yaml), cfg.scene_xml)))
+        self.num_inputs = self.model.nu + 6
         self.model.opt.timestep = 1.0 / cfg.physics_hz
         self.data = mujoco.MjData(self.model)
         m = self.model
@@ -191,6 +204,8 @@ class Episode:
         self.pre_policy_command = np.concatenate([[0.0, 0.0, 0.0], self.hold[3:]])
         self._policy_mode = rt.SafetyMode.POLICY
         self.ctl = None
+        self.stepper = None
+        self.scene_xml = ensure_scene(Path(cfg.robot_yaml), cfg.scene_xml)
 
     @staticmethod
     def robot_root_body(ry: dict) -> str:
@@ -224,13 +239,42 @@ class Episode:
         self.policy_start_tick: int | None = None
         self.command = np.concatenate([[0.0, 0.0, 0.0], self.hold[3:]])
         self.arm_q: np.ndarray | None = None
+        if self.cfg.cpp_stepper:
+            self._reset_stepper()
         self.ctl.request("start", 0)
+
+    def _reset_stepper(self) -> None:
+        cfg = self.cfg
+        if self.stepper is None or self._stepper_ctl is not self.ctl:
+            self.stepper = self._rt.EpisodeStepper(
+                self.ctl, self.robot, str(self.scene_xml), rate_hz=float(cfg.physics_hz),
+                band_stiffness=cfg.band_stiffness, band_damping=cfg.band_damping, band_height=cfg.band_height,
+                band_level_stiffness=cfg.band_level_stiffness, band_level_damping=cfg.band_level_damping,
+                record_bodies=list(WRIST_BODIES), command_period_ticks=COMMAND_PERIOD_TICKS)
+            self._stepper_ctl = self.ctl
+            if self.adapter is not None:
+                self.stepper.set_arm_indices([int(i) for i in self.adapter.arm_motor_indices])
+        s = self.stepper
+        s.reset()
+        s.set_pre_policy_command(self.pre_policy_command)
+        s.set_command(self.command)
+
+    @property
+    def qpos(self) -> np.ndarray:
+        """MuJoCo qpos of whichever world is stepping (a copy for the C++ stepper)."""
+        return self.stepper.qpos if self.cfg.cpp_stepper else self.data.qpos
+
+    @property
+    def xfrc_applied(self) -> np.ndarray:
+        return self.stepper.xfrc_applied if self.cfg.cpp_stepper else self.data.xfrc_applied
 
     def set_command(self, command) -> None:
         """The planner command from now on (10-D; shorter = prefix over the hold)."""
         c = np.array(self.hold, dtype=float)
         c[:len(command)] = command
         self.command = c
+        if self.stepper is not None:
+            self.stepper.set_command(c)
         if self.adapter is not None:
             self.adapter.set_targets(c[4:7], c[7:10])
 
@@ -308,10 +352,60 @@ class Episode:
         mj.mj_step1(self.model, d)
         self.tick += 1
 
+    # ------------------------------------------------------------------ C++ stepping
+    def _advance(self, n: int, buf: np.ndarray | None = None, modes: np.ndarray | None = None,
+                 inputs: np.ndarray | None = None, command_at: Callable | None = None,
+                 until_policy: bool = False) -> int:
+        """`n` ticks of `_tick()`'s sequence, stepped in C++ between the points where Python
+        has work: a planner command every COMMAND_PERIOD_TICKS (when `command_at` is given),
+        the arm adapter every policy step, and the POLICY-entry tick (the stepper pauses there
+        after controller.update so the adapter's first targets apply on that tick, as in
+        `_tick()`). Rows i of buf (n x 19), modes, inputs (n x nu+6) get tick i.
+        Returns the ticks run (fewer only with `until_policy`, which stops after the entry tick)."""
+        s, ad, dec, cp = self.stepper, self.adapter, self.decimation, COMMAND_PERIOD_TICKS
+        i = 0
+        while i < n:
+            tick, start = self.tick, self.policy_start_tick
+            if command_at is not None and tick % cp == 0:
+                self.set_command(command_at(self.policy_time))
+            k = n - i
+            if command_at is not None:
+                k = min(k, cp - tick % cp)
+            if ad is not None and start is not None:
+                phase = (tick - start) % dec
+                if phase == 0:
+                    self.arm_q = ad.step(s.q)
+                    s.set_arm_targets(self.arm_q, self.arm_q.size)
+                k = min(k, dec - phase)
+            i += s.advance(k, start is None, None if buf is None else buf[i:], None if modes is None else modes[i:],
+                           None if inputs is None else inputs[i:])
+            self.tick = s.tick
+            if start is None and s.pending:
+                # The POLICY-entry tick: band already released by the stepper.
+                self.policy_start_tick = s.policy_start_tick
+                self.band = False
+                if ad is not None:
+                    q = s.q
+                    ad.reset(q)
+                    ad.set_targets(self.command[4:7], self.command[7:10])
+                    self.arm_q = ad.step(q)
+                    s.set_arm_targets(self.arm_q, self.arm_q.size)
+                i += s.advance(1, False, None if buf is None else buf[i:], None if modes is None else modes[i:],
+                               None if inputs is None else inputs[i:])
+                self.tick = s.tick
+                if until_policy:
+                    return i
+        return i
+
     def stand_up(self) -> None:
         """reset() then tick until POLICY (band released there). Raises if it never comes."""
         self.reset()
         limit = int((self.controller_config.stand_up_duration_s + POLICY_START_MARGIN_S) * self.cfg.physics_hz)
+        if self.cfg.cpp_stepper:
+            self._advance(limit + 1, until_policy=True)
+            if self.policy_start_tick is None:
+                raise EpisodeError(f"controller did not reach POLICY within {limit} ticks (mode {self.ctl.mode})")
+            return
         while self.policy_start_tick is None:
             if self.tick > limit:
                 raise EpisodeError(f"controller did not reach POLICY within {limit} ticks (mode {self.ctl.mode})")
@@ -328,6 +422,12 @@ class Episode:
         rq, rv = self.root_q, self.root_v
         lw, rw = self.wrists
         t0 = self.policy_time
+        if self.cfg.cpp_stepper:
+            self._advance(n, buf, modes, command_at=command_at)
+            if not record:
+                return None
+            t = t0 + (np.arange(n) + 1) / self.cfg.physics_hz
+            return trace_from_buffer(t, buf, modes, self.cfg.fall_height_m)
         for i in range(n):
             if command_at is not None and self.tick % COMMAND_PERIOD_TICKS == 0:
                 self.set_command(command_at(self.policy_time))
@@ -389,10 +489,10 @@ def raw_step_throughput(episode: Episode, ctrl: np.ndarray, xfrc: np.ndarray) ->
 
 
 def measure_throughput(policy: str = "holosoma-g1-walk", seconds: float = 10.0, adapter_factory=None,
-                       command=(0.5, 0.0, 0.0)) -> dict:
+                       command=(0.5, 0.0, 0.0), cpp_stepper: bool = True) -> dict:
     """Episode ticks/s (stand-up, then walking at `command`) vs raw MuJoCo replaying the
     same torques and band forces (identical trajectory, checked)."""
-    ep = Episode(EpisodeConfig(policy=policy), adapter_factory)
+    ep = Episode(EpisodeConfig(policy=policy, cpp_stepper=cpp_stepper), adapter_factory)
     ep.reset()
     ep.set_command(command)
     n = int(seconds * ep.cfg.physics_hz)
@@ -400,21 +500,31 @@ def measure_throughput(policy: str = "holosoma-g1-walk", seconds: float = 10.0, 
     xfrc = np.empty((n, 6))
     # Timed run first; a second, identical run records what the raw replay needs.
     t = time.perf_counter()
-    for i in range(n):
-        ep._tick()
+    if ep.cfg.cpp_stepper:
+        ep._advance(n)
+    else:
+        for i in range(n):
+            ep._tick()
     episode_time = time.perf_counter() - t
     ep.reset()
     ep.set_command(command)
-    for i in range(n):
-        ep._tick()
-        ctrl[i] = ep.data.ctrl
-        xfrc[i] = ep.data.xfrc_applied[ep.pelvis]
+    if ep.cfg.cpp_stepper:
+        inputs = np.empty((n, ep.num_inputs))
+        ep._advance(n, inputs=inputs)
+        ctrl[:], xfrc[:] = inputs[:, :ep.model.nu], inputs[:, ep.model.nu:]
+    else:
+        for i in range(n):
+            ep._tick()
+            ctrl[i] = ep.data.ctrl
+            xfrc[i] = ep.data.xfrc_applied[ep.pelvis]
     raw_rate, qpos = raw_step_throughput(ep, ctrl, xfrc)
     episode_rate = n / episode_time
+    final = ep.qpos
     return {"episode_steps_per_s": episode_rate, "raw_steps_per_s": raw_rate,
             "ratio": episode_rate / raw_rate, "sim_s_per_wall_s": episode_rate / ep.cfg.physics_hz,
-            "ticks": n, "same_trajectory": bool(np.array_equal(qpos, ep.data.qpos)),
-            "fell": bool(ep.data.qpos[ep.root_q + 2] < ep.cfg.fall_height_m)}
+            "ticks": n, "stepper": "cpp" if ep.cfg.cpp_stepper else "python",
+            "same_trajectory": bool(np.array_equal(qpos, final)),
+            "fell": bool(final[ep.root_q + 2] < ep.cfg.fall_height_m)}
 
 
 def main() -> int:
@@ -424,12 +534,14 @@ def main() -> int:
     parser.add_argument("--policy", default="holosoma-g1-walk")
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--adapter", choices=["none", "ik"], default="none")
+    parser.add_argument("--python-stepper", action="store_true", help="the per-tick Python loop (no C++ stepper)")
     args = parser.parse_args()
     factory = None
     if args.adapter == "ik":
         from handoff_tools.eval.ik_adapter import ik_adapter_factory
         factory = ik_adapter_factory()
-    print(json.dumps(measure_throughput(args.policy, args.seconds, factory), indent=1))
+    print(json.dumps(measure_throughput(args.policy, args.seconds, factory,
+                                        cpp_stepper=not args.python_stepper), indent=1))
     return 0
 
 
