@@ -154,7 +154,10 @@ class Trainer:
             for t in self.teachers.values():
                 t.reset(done)
             self._track_episodes(rew, done, extras)
-            metrics = self.env.unwrapped.command_manager.get_term("handoff").metrics
+            # Velocity-tracking error, where the task has the 10-D command term (the WBC
+            # teacher's task tracks clips instead).
+            commands = self.env.unwrapped.command_manager
+            metrics = commands.get_term("handoff").metrics if "handoff" in commands.active_terms else {}
             for k in ("error_vel_xy", "error_wz"):
                 if k in metrics:
                     self._vel_err[k] = self._vel_err.get(k, 0.0) + float(metrics[k].mean()) / T
