@@ -16,7 +16,7 @@ import sys
 
 import pytest
 
-from conftest import REPO_ROOT
+from conftest import REPO_ROOT, skip_unless_sim_available
 
 RUNTIME = REPO_ROOT / "build" / "release" / "runtime" / "handoff-runtime"
 BRIDGE = REPO_ROOT / "build" / "release" / "runtime" / "handoff-sim-bridge"
@@ -27,16 +27,7 @@ DECIMATION = 10
 
 
 def _skip_unless_available():
-    missing = [p.name for p in (RUNTIME, BRIDGE) if not p.is_file()]
-    if missing:
-        pytest.skip(f"{missing} not built (make build)")
-    try:
-        ok = subprocess.run(["unshare", "-rn", "true"], capture_output=True, timeout=10).returncode == 0
-    except (OSError, subprocess.TimeoutExpired):
-        ok = False
-    if not ok:
-        pytest.skip("user/network namespaces unavailable (`unshare -rn true` fails)")
-    pytest.importorskip("lcm")
+    skip_unless_sim_available(RUNTIME, BRIDGE)
     pytest.importorskip("onnxruntime")
     pytest.importorskip("torch")
 

@@ -38,9 +38,7 @@ def add_parsers(sub) -> None:
 
 def cmd_train(args: argparse.Namespace) -> int:
     os.environ.setdefault("WANDB_MODE", "disabled")
-    import torch
-
-    from handoff_training.rl.config import CPU_DEMO, CPU_DEMO_PPO, SMOKE, SMOKE_PPO, TrainCfg
+    from handoff_training.rl.config import TrainCfg
     from handoff_training.rl.trainer import Trainer
 
     if args.task == "teacher-wbc":   # PPO on the WBC motion-tracking task (tasks/wbc_env.py)
@@ -48,9 +46,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     from handoff_training.rl.teacher_runner import TEACHER_TASKS
     if args.task in TEACHER_TASKS:   # rsl-rl runner (+ AMP for teacher-recovery)
         from handoff_training.rl.teacher_runner import train_teacher
-        device = args.device or ("cuda:0" if torch.cuda.is_available() else "cpu")
-        if device == "cpu":
-            torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
+        device = _select_device(args)
         summary = train_teacher(args.task, args.out, smoke=args.smoke, num_envs=args.num_envs,
                                 iterations=args.iterations, save_interval=args.save_interval, device=device,
                                 resume=args.resume)
@@ -65,19 +61,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         return 2
     else:
         cfg = TrainCfg(task=args.task, distill=args.distill, stability=args.stability)
-    if args.smoke:
-        cfg = replace(cfg, **SMOKE, ppo=replace(cfg.ppo, **SMOKE_PPO))
-    if getattr(args, "cpu_demo", False):
-        cfg = replace(cfg, **CPU_DEMO, ppo=replace(cfg.ppo, **CPU_DEMO_PPO))
-    if args.num_envs:
-        cfg = replace(cfg, ppo=replace(cfg.ppo, num_envs=args.num_envs))
-    if args.iterations:
-        cfg = replace(cfg, max_iterations=args.iterations)
-    if args.save_interval:
-        cfg = replace(cfg, save_interval=args.save_interval)
-    device = args.device or ("cuda:0" if torch.cuda.is_available() else "cpu")
-    if device == "cpu":
-        torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
+    cfg, device = _apply_run_options(cfg, args)
     from handoff_training.export import find_checkpoint
     teachers = {k: str(find_checkpoint(v)) for k, v in (t.split("=", 1) for t in args.teacher)}
     trainer = Trainer(cfg, args.out, device=device, resume=args.resume, teacher_checkpoints=teachers)
@@ -93,13 +77,10 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _train_wbc(args: argparse.Namespace) -> int:
-    import torch
+def _apply_run_options(cfg, args: argparse.Namespace):
+    """The command-line run options every task shares: presets, sizes, device."""
+    from handoff_training.rl.config import CPU_DEMO, CPU_DEMO_PPO, SMOKE, SMOKE_PPO
 
-    from handoff_training.rl.config import CPU_DEMO, CPU_DEMO_PPO, SMOKE, SMOKE_PPO, TrainCfg
-    from handoff_training.tasks.wbc_env import make_wbc_trainer
-
-    cfg = TrainCfg(task="teacher-wbc", stability=args.stability)
     if args.smoke:
         cfg = replace(cfg, **SMOKE, ppo=replace(cfg.ppo, **SMOKE_PPO))
     if getattr(args, "cpu_demo", False):
@@ -110,9 +91,25 @@ def _train_wbc(args: argparse.Namespace) -> int:
         cfg = replace(cfg, max_iterations=args.iterations)
     if args.save_interval:
         cfg = replace(cfg, save_interval=args.save_interval)
+    return cfg, _select_device(args)
+
+
+def _select_device(args: argparse.Namespace) -> str:
+    """--device, else CUDA when present; on CPU at most 2 torch threads (the env uses a core too)."""
+    import torch
+
     device = args.device or ("cuda:0" if torch.cuda.is_available() else "cpu")
     if device == "cpu":
         torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
+    return device
+
+
+def _train_wbc(args: argparse.Namespace) -> int:
+    from handoff_training.rl.config import TrainCfg
+    from handoff_training.tasks.wbc_env import make_wbc_trainer
+
+    cfg = TrainCfg(task="teacher-wbc", stability=args.stability)
+    cfg, device = _apply_run_options(cfg, args)
     trainer = make_wbc_trainer(cfg, args.out, device=device, resume=args.resume)
     try:
         summary = trainer.learn()
