@@ -16,6 +16,7 @@ namespace py = pybind11;
 using namespace handoff;
 void bind_cop_filter(py::module_& m);  // bind_cop_filter.cpp
 void bind_sim(py::module_& m);         // bind_sim.cpp
+void bind_diff_ik(py::module_& m);     // bind_diff_ik.cpp (after bind_sim: extends EpisodeStepper)
 
 namespace {
 
@@ -227,4 +228,5 @@ PYBIND11_MODULE(_runtime, m) {
           py::arg("state"), py::arg("command"), py::arg("last_action"));
   bind_cop_filter(m);
   bind_sim(m);
+  bind_diff_ik(m);
 }

@@ -18,6 +18,7 @@ EpisodeStepper::EpisodeStepper(Controller* controller, const RobotConfig& robot,
   period_ns_ = std::llround(1e9 / options.control_rate_hz);
   state_.resize(sim_.num_joints());
   scratch_.resize(sim_.num_joints());
+  q_measured_.assign(sim_.num_joints(), 0.0);
   reset();
 }
 
@@ -41,6 +42,31 @@ void EpisodeStepper::set_arm_indices(const std::vector<int>& indices) {
   arm_active_ = false;
 }
 
+void EpisodeStepper::enable_arm_ik(const std::vector<int>& arm_indices, const std::vector<double>& ready,
+                                   const DiffIkConfig& config, int policy_period_ticks) {
+  if (policy_period_ticks < 1) throw SimError("episode stepper: the IK's policy period must be >= 1 tick");
+  set_arm_indices(arm_indices);
+  arm_ik_ = std::make_unique<DiffIkArms>(sim_.model(), sim_.robot().joint_names(), arm_indices, ready, config);
+  arm_ik_period_ = policy_period_ticks;
+}
+
+void EpisodeStepper::disable_arm_ik() {
+  arm_ik_.reset();
+  arm_active_ = false;
+}
+
+void EpisodeStepper::run_arm_ik() {
+  const int64_t since = tick_ - policy_start_tick_;
+  if (since % arm_ik_period_ != 0) return;
+  // The measured joints straight from physics (what the Python episode's adapter reads).
+  const mjModel* m = sim_.model();
+  const mjData* d = sim_.data();
+  for (int i = 0; i < sim_.num_joints(); ++i) q_measured_[i] = d->qpos[m->jnt_qposadr[sim_.joint_ids()[i]]];
+  if (since == 0) arm_ik_->reset(q_measured_.data());
+  arm_ik_->set_targets(command_.data() + 4, command_.data() + 7);
+  set_arm_targets(arm_ik_->step(q_measured_.data()).data());
+}
+
 void EpisodeStepper::set_arm_targets(const double* q) {
   std::copy(q, q + arm_q_.size(), arm_q_.begin());
   arm_active_ = !arm_indices_.empty();
@@ -59,6 +85,7 @@ void EpisodeStepper::begin_tick() {
     policy_start_tick_ = tick_;
     sim_.set_band(false);
   }
+  if (arm_ik_ && policy_start_tick_ >= 0) run_arm_ik();
 }
 
 void EpisodeStepper::finish_tick() {

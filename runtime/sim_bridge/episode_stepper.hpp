@@ -8,11 +8,13 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "common/types.hpp"
 #include "controller/controller.hpp"
+#include "sim_bridge/diff_ik_arms.hpp"
 #include "sim_bridge/mujoco_sim.hpp"
 
 namespace handoff {
@@ -37,6 +39,14 @@ class EpisodeStepper {
   void set_arm_indices(const std::vector<int>& indices);
   void set_arm_targets(const double* q);  // indices.size() values
   void clear_arm_targets() { arm_active_ = false; }
+  // A compiled differential-IK arm head run inside the stepper (instead of targets from the
+  // caller): on the POLICY-entry tick it is reset to the measured joints, then every
+  // `policy_period_ticks` it tracks the current command's wrist targets from the measured
+  // joints, exactly where the Python episode calls its adapter. Replaces the arm indices.
+  void enable_arm_ik(const std::vector<int>& arm_indices, const std::vector<double>& ready,
+                     const DiffIkConfig& config, int policy_period_ticks);
+  void disable_arm_ik();
+  const DiffIkArms* arm_ik() const { return arm_ik_.get(); }
 
   // Advances up to `n` ticks. Per tick: planner command every command_period ticks,
   // controller.update, band released on the tick the controller enters POLICY, the
@@ -57,6 +67,7 @@ class EpisodeStepper {
  private:
   void begin_tick();   // state, command, update, band
   void finish_tick();  // override, apply, step
+  void run_arm_ik();   // in begin_tick, on the head's ticks
 
   Controller* controller_;
   MujocoSim sim_;
@@ -69,6 +80,9 @@ class EpisodeStepper {
   std::vector<int> arm_indices_;
   std::vector<double> arm_q_;
   bool arm_active_ = false;
+  std::unique_ptr<DiffIkArms> arm_ik_;
+  int arm_ik_period_ = 10;
+  std::vector<double> q_measured_;
   JointCommand scratch_;
   const JointCommand* current_ = nullptr;
   bool pending_ = false;

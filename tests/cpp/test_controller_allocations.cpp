@@ -7,6 +7,9 @@
 #include <new>
 
 #include "policy/policy_runner.hpp"
+#include "sim_bridge/diff_ik_arms.hpp"
+#include <filesystem>
+#include <mujoco/mujoco.h>
 #include "test_support.hpp"
 
 namespace {
@@ -112,6 +115,36 @@ TEST(ControllerAllocations, SteadyStateUpdateDoesNotAllocate) {
   EXPECT_LE(policy_tick_allocations_max, ort_run_allocations)
       << "a policy tick allocates more than ONNX Runtime's own Run (" << ort_run_allocations << ")";
   RecordProperty("ort_run_allocations", static_cast<int>(ort_run_allocations));
+}
+
+// The compiled IK arm head runs at the policy rate inside the eval stepper: its steps
+// (objective, box QP, kinematics) must not allocate either.
+TEST(ControllerAllocations, DiffIkStepDoesNotAllocate) {
+  if (!std::filesystem::exists(HANDOFF_SCENE_XML)) GTEST_SKIP() << "scene not generated";
+  char error[1000] = "";
+  mjModel* model = mj_loadXML(HANDOFF_SCENE_XML, nullptr, error, sizeof error);
+  ASSERT_NE(model, nullptr) << error;
+  const RobotConfig robot = RobotConfig::load(test::robot_yaml());
+  std::vector<int> arm;
+  for (int i = 15; i < 29; ++i) arm.push_back(i);
+  std::vector<double> ready(arm.size(), 0.3), q = robot.default_pose();
+  long during = -1;
+  {
+    DiffIkArms ik(model, robot.joint_names(), arm, ready, DiffIkConfig{});
+    ik.reset(q.data());
+    const double left[3] = {0.5, 0.4, 0.3}, right[3] = {0.1, -0.2, -0.3};  // far: every call iterates
+    ik.set_targets(left, right);
+    ik.step(q.data());
+    CountScope scope;
+    for (int call = 0; call < 20; ++call) {
+      q[12] += 0.001;  // the waist moves: the frozen joints are refreshed
+      ik.step(q.data());
+    }
+    during = scope.count();
+    EXPECT_GT(ik.stats().iterations, 20);
+  }
+  mj_deleteModel(model);
+  EXPECT_EQ(during, 0);
 }
 
 }  // namespace

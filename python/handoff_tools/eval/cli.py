@@ -1,7 +1,7 @@
 """`handoff eval ...`: velocity sweep, robust workspace, report.
 
-  handoff eval velocity  --policy NAME_OR_PATH [--adapter ik] --out DIR [--points-per-axis N]
-  handoff eval workspace --policy NAME_OR_PATH [--adapter ik] --out DIR [--discovery N] [--accuracy M] [--seed 42]
+  handoff eval velocity  --policy NAME_OR_PATH [--adapter ik|ik-mink] --out DIR [--points-per-axis N]
+  handoff eval workspace --policy NAME_OR_PATH [--adapter ik|ik-mink] --out DIR [--discovery N] [--accuracy M] [--seed 42]
   handoff eval report DIR... [--out DIR]
   handoff eval throughput [--policy NAME] [--seconds S]
 """
@@ -12,6 +12,8 @@ import argparse
 import json
 import sys
 
+from handoff_tools.eval.parallel import ADAPTERS, IK_ADAPTERS
+
 
 def add_eval_parser(sub) -> None:
     ev = sub.add_parser("eval", help="evaluation protocol (velocity sweep, robust workspace, report)")
@@ -19,7 +21,8 @@ def add_eval_parser(sub) -> None:
 
     def common(p):
         p.add_argument("--policy", default="holosoma-g1-walk", help="registered name or contract path")
-        p.add_argument("--adapter", choices=["none", "ik"], default="none", help="ik: differential-IK arms")
+        p.add_argument("--adapter", choices=ADAPTERS, default="none",
+                       help="ik: differential-IK arms (compiled head); ik-mink: the same IK through mink (slower)")
         p.add_argument("--out", required=True, help="output directory")
         p.add_argument("--workers", type=int, default=None, help="worker processes (default min(2, CPUs))")
 
@@ -56,7 +59,7 @@ def add_eval_parser(sub) -> None:
     t = evs.add_parser("throughput", help="episode vs raw MuJoCo stepping rate")
     t.add_argument("--policy", default="holosoma-g1-walk")
     t.add_argument("--seconds", type=float, default=10.0)
-    t.add_argument("--adapter", choices=["none", "ik"], default="none")
+    t.add_argument("--adapter", choices=ADAPTERS, default="none")
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
@@ -95,9 +98,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
     if args.eval_command == "throughput":
         from handoff_tools.eval.episode import measure_throughput
         factory = None
-        if args.adapter == "ik":
+        if args.adapter in IK_ADAPTERS:
             from handoff_tools.eval.ik_adapter import ik_adapter_factory
-            factory = ik_adapter_factory()
+            factory = ik_adapter_factory(backend=IK_ADAPTERS[args.adapter])
         print(json.dumps(measure_throughput(args.policy, args.seconds, factory), indent=1))
         return 0
     return 2

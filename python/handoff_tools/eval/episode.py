@@ -197,7 +197,10 @@ class Episode:
             return slice(int(s.adr[0]), int(s.adr[0] + s.dim[0]))
         self.s_quat, self.s_gyro, self.s_acc = (sensor("handoff_imu_quat"), sensor("handoff_imu_gyro"),
                                                 sensor("handoff_imu_accel"))
+        self.scene_xml = ensure_scene(Path(cfg.robot_yaml), cfg.scene_xml)
         self.adapter = adapter_factory(self) if adapter_factory is not None else None
+        # An adapter that runs inside the C++ stepper needs no Python calls per policy step.
+        self.in_stepper_adapter = bool(cfg.cpp_stepper and getattr(self.adapter, "runs_in_stepper", False))
         self.wrist_command = (np.array(self.hold[4:7]), np.array(self.hold[7:10]))
         self.period_ns = int(round(1e9 / cfg.physics_hz))
         self.neg_effort = -self.effort
@@ -205,7 +208,6 @@ class Episode:
         self._policy_mode = rt.SafetyMode.POLICY
         self.ctl = None
         self.stepper = None
-        self.scene_xml = ensure_scene(Path(cfg.robot_yaml), cfg.scene_xml)
 
     @staticmethod
     def robot_root_body(ry: dict) -> str:
@@ -252,7 +254,9 @@ class Episode:
                 band_level_stiffness=cfg.band_level_stiffness, band_level_damping=cfg.band_level_damping,
                 record_bodies=list(WRIST_BODIES), command_period_ticks=COMMAND_PERIOD_TICKS)
             self._stepper_ctl = self.ctl
-            if self.adapter is not None:
+            if self.in_stepper_adapter:
+                self.adapter.attach(self.stepper, self.decimation)
+            elif self.adapter is not None:
                 self.stepper.set_arm_indices([int(i) for i in self.adapter.arm_motor_indices])
         s = self.stepper
         s.reset()
@@ -362,7 +366,8 @@ class Episode:
         after controller.update so the adapter's first targets apply on that tick, as in
         `_tick()`). Rows i of buf (n x 19), modes, inputs (n x nu+6) get tick i.
         Returns the ticks run (fewer only with `until_policy`, which stops after the entry tick)."""
-        s, ad, dec, cp = self.stepper, self.adapter, self.decimation, COMMAND_PERIOD_TICKS
+        s, dec, cp = self.stepper, self.decimation, COMMAND_PERIOD_TICKS
+        ad = None if self.in_stepper_adapter else self.adapter
         i = 0
         while i < n:
             tick, start = self.tick, self.policy_start_tick
@@ -533,13 +538,14 @@ def main() -> int:
     parser = argparse.ArgumentParser(description="episode vs raw MuJoCo throughput")
     parser.add_argument("--policy", default="holosoma-g1-walk")
     parser.add_argument("--seconds", type=float, default=10.0)
-    parser.add_argument("--adapter", choices=["none", "ik"], default="none")
+    parser.add_argument("--adapter", choices=["none", "ik", "ik-mink"], default="none")
     parser.add_argument("--python-stepper", action="store_true", help="the per-tick Python loop (no C++ stepper)")
     args = parser.parse_args()
     factory = None
-    if args.adapter == "ik":
+    if args.adapter != "none":
         from handoff_tools.eval.ik_adapter import ik_adapter_factory
-        factory = ik_adapter_factory()
+        from handoff_tools.eval.parallel import IK_ADAPTERS
+        factory = ik_adapter_factory(backend=IK_ADAPTERS[args.adapter])
     print(json.dumps(measure_throughput(args.policy, args.seconds, factory,
                                         cpp_stepper=not args.python_stepper), indent=1))
     return 0

@@ -20,6 +20,15 @@ mink QP over the full model:
   * optional first-order low-pass on the output (`lowpass_tau_s`, ~0.2 s for the FALCON
     pipeline; 0 = off, the default).
 
+QP assembly (`objective`): "closed_form" (default) builds the same objective and limits
+as mink from MuJoCo's world-aligned body Jacobians in a few small array products. With the
+orientation retargeted every iteration, the relative-frame error is a pure translation, so
+mink's SE(3)-log Jacobian is the identity and its position rows reduce to the wrist's
+world-frame position error and translational Jacobian over the arm DoFs (the pelvis
+Jacobian has no arm columns); the isotropic cost makes the frame they are expressed in
+irrelevant. `tests/python/test_eval_ik_adapter.py` checks H, g and the limits against
+mink's own assembly; "mink" calls mink's assembly (4-5x slower per iteration, same QP).
+
 Each iteration's joint step is scaled down to at most `max_step_rad` (0.1 rad): the full
 Gauss-Newton step toward a target 0.5 m away overshoots and can wander off (an addition
 the paper does not specify; set 0 to disable).
@@ -65,6 +74,8 @@ class IKConfig:
     stall_tol: float = 1e-4       # stop when an iteration improves the worst wrist error < this (m)
     lowpass_tau_s: float = 0.0
     reduced_qp: bool = True       # eliminate the frozen DoFs from the QP (same optimum; False: mink.build_ik)
+    objective: str = "closed_form"  # reduced-QP assembly: "closed_form" or "mink" (identical QP)
+    limit_gain: float = 0.95      # mink ConfigurationLimit's default gain
     ready_pose: dict = field(default_factory=lambda: dict(READY_POSE))
 
     def to_dict(self) -> dict:
@@ -102,11 +113,24 @@ class DiffIKArms:
                                                      lm_damping=cfg.lm_damping))
         self.posture = mink.PostureTask(model, cost=cfg.posture_cost)
         self.freeze = mink.DofFreezingTask(model, dof_indices=self.frozen_dofs)
-        self.limits = [mink.ConfigurationLimit(model)]
+        self.limits = [mink.ConfigurationLimit(model, gain=cfg.limit_gain)]
         # The reduced QP (see `_solve`): the limit rows that bound an arm DoF.
         G_full = self.limits[0].compute_qp_inequalities(self.configuration, 1.0 / cfg.rate_hz).G
         self._limit_rows = np.flatnonzero(np.any(G_full[:, self.arm_dofs] != 0.0, axis=1))
         self._G_arm = np.ascontiguousarray(G_full[np.ix_(self._limit_rows, self.arm_dofs)])
+        if cfg.objective not in ("closed_form", "mink"):
+            raise ValueError(f"IKConfig.objective must be 'closed_form' or 'mink', not {cfg.objective!r}")
+        # Closed-form assembly: arm DoFs are hinges, so dof i <-> one qpos slot.
+        arm_jnt = [jid[i] for i in self.arm_motor_indices]
+        self._arm_dof_qadr = np.array([model.jnt_qposadr[j] for j in sorted(arm_jnt, key=lambda j: model.jnt_dofadr[j])])
+        lim = self.limits[0]
+        self._arm_lower = lim.lower[self._arm_dof_qadr]
+        self._arm_upper = lim.upper[self._arm_dof_qadr]
+        self._pelvis_id = model.body(ROOT_FRAME).id
+        self._wrist_ids = [model.body(f).id for f in WRIST_FRAMES]
+        self._jacp = np.zeros((3, model.nv))
+        self._H = np.empty((len(self.arm_dofs), len(self.arm_dofs)))
+        self._g = np.empty(len(self.arm_dofs))
         self.dt = 1.0 / cfg.rate_hz
         self.stats = {"calls": 0, "iterations": 0, "fallbacks": 0, "infeasible": 0}
         self.targets = (np.zeros(3), np.zeros(3))
@@ -133,13 +157,17 @@ class DiffIKArms:
 
     def errors(self) -> np.ndarray:
         """Position error norms of the two wrists in the IK's own configuration."""
-        return self._errors(self._wrist_transforms())
+        return np.array([float(np.linalg.norm(e)) for e in self._world_errors()])
+
+    def _world_errors(self) -> list:
+        """Each wrist's position minus its target, both in world coordinates (the pelvis
+        rotation preserves the norm)."""
+        d = self.configuration.data
+        R, p = d.xmat[self._pelvis_id].reshape(3, 3), d.xpos[self._pelvis_id]
+        return [d.xpos[w] - (p + R @ t) for w, t in zip(self._wrist_ids, self.targets)]
 
     def _wrist_transforms(self) -> list:
         return [self.configuration.get_transform(frame, "body", ROOT_FRAME, "body") for frame in WRIST_FRAMES]
-
-    def _errors(self, transforms) -> np.ndarray:
-        return np.array([float(np.linalg.norm(T.translation() - p)) for T, p in zip(transforms, self.targets)])
 
     def step(self, q_motor=None) -> np.ndarray:
         """One 50 Hz call: refresh the frozen DoFs, iterate, return the arm targets."""
@@ -151,14 +179,16 @@ class DiffIKArms:
         c.update(q)
         tasks = [*self.tasks, self.posture]
         previous = np.inf
+        mink_objective = cfg.objective == "mink" or not cfg.reduced_qp
         for _ in range(cfg.max_iters):
-            transforms = self._wrist_transforms()
-            worst = float(np.max(self._errors(transforms)))
+            world_errors = self._world_errors()
+            worst = max(float(np.linalg.norm(e)) for e in world_errors)
             if worst < cfg.pos_tol or previous - worst < cfg.stall_tol:
                 break
             previous = worst
-            self._retarget_orientation(transforms)
-            dq, fell_back = self._solve(tasks)
+            if mink_objective:
+                self._retarget_orientation()
+            dq, fell_back = self._solve(tasks, world_errors)
             if fell_back:
                 self.stats["fallbacks"] += 1
             if dq is None:
@@ -180,7 +210,7 @@ class DiffIKArms:
             self.filtered = self.output.copy()
         return self.filtered.copy()
 
-    def _solve(self, tasks) -> tuple[np.ndarray | None, bool]:
+    def _solve(self, tasks, world_errors=None) -> tuple[np.ndarray | None, bool]:
         """One differential-IK QP: mink's objective (tasks + solver damping) and
         configuration limits, with the frozen DoFs eliminated instead of passed as the
         `DofFreezingTask` equality (`reduced_qp`, the default): the equality forces
@@ -190,7 +220,11 @@ class DiffIKArms:
         import qpsolvers
 
         mink, c, cfg = self.mink, self.configuration, self.cfg
-        if cfg.reduced_qp:
+        if cfg.reduced_qp and cfg.objective == "closed_form":
+            H, g = self._closed_form_objective(world_errors if world_errors is not None else self._world_errors())
+            lb, ub = self._closed_form_bounds()
+            problem = qpsolvers.Problem(H, g, lb=lb, ub=ub)
+        elif cfg.reduced_qp:
             H, g = _qp_objective(c, tasks, cfg.solver_damping)
             h = self.limits[0].compute_qp_inequalities(c, self.dt).h[self._limit_rows]
             a = self.arm_dofs
@@ -209,6 +243,36 @@ class DiffIKArms:
         dq = np.zeros(self.model.nv)
         dq[self.arm_dofs] = result.x
         return dq, fell_back
+
+    def _closed_form_objective(self, world_errors) -> tuple[np.ndarray, np.ndarray]:
+        """mink's reduced QP objective (H, g) over the arm DoFs, see the module docstring:
+        H = sum_w c^2 Jp_w^T Jp_w + (p^2 + damping + mu) I,  g = sum_w c^2 Jp_w^T e_w + p^2 (q - q*),
+        with mu = lm * sum_w c^2 |e_w|^2 (c wrist cost, p posture cost, e_w world error)."""
+        import mujoco
+
+        cfg, d, a = self.cfg, self.configuration.data, self.arm_dofs
+        H, g = self._H, self._g
+        H.fill(0.0)
+        g.fill(0.0)
+        c2 = cfg.wrist_cost ** 2
+        mu = 0.0
+        for w, e in zip(self._wrist_ids, world_errors):
+            mujoco.mj_jacBody(self.model, d, self._jacp, None, w)
+            J = self._jacp[:, a]
+            H += c2 * (J.T @ J)
+            g += c2 * (J.T @ e)
+            mu += cfg.lm_damping * c2 * float(e @ e)
+        p2 = cfg.posture_cost ** 2
+        q_arm = self.configuration.q[self._arm_dof_qadr]
+        g += p2 * (q_arm - self.posture.target_q[self._arm_dof_qadr])
+        H.flat[:: len(a) + 1] += p2 + cfg.solver_damping + mu
+        return H.copy(), g.copy()
+
+    def _closed_form_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """mink's `ConfigurationLimit` rows on the arm DoFs as a box on the step."""
+        q_arm = self.configuration.q[self._arm_dof_qadr]
+        k = self.cfg.limit_gain
+        return k * (self._arm_lower - q_arm), k * (self._arm_upper - q_arm)
 
     def _retarget_orientation(self, transforms=None) -> None:
         """Position-only tracking: the target's rotation = the wrist's current rotation.
@@ -243,8 +307,76 @@ def _qp_objective(configuration, tasks, damping):
     return importlib.import_module("mink.solve_ik")._compute_qp_objective(configuration, tasks, damping)
 
 
-def ik_adapter_factory(config: IKConfig | None = None):
-    """For `Episode(..., adapter_factory=...)`: an IK head on the episode's model."""
+class CompiledIKArms:
+    """The same arm head compiled (runtime/sim_bridge/diff_ik_arms.hpp): the closed-form QP
+    above solved exactly by a box-QP active-set method instead of daqp/quadprog (the QP is
+    strictly convex, so the optimum is the same; tests check the targets agree with this
+    module's mink head). In an episode stepped in C++ it runs inside the stepper at the
+    policy rate (`runs_in_stepper`), so no Python runs per policy step; elsewhere it is a
+    drop-in for `DiffIKArms` (reset / set_targets / step / errors / stats)."""
+
+    runs_in_stepper = True
+
+    def __init__(self, model, motor_joint_names, scene_xml, config: IKConfig | None = None):
+        from handoff_tools import _runtime as rt
+
+        self.cfg = cfg = config or IKConfig()
+        if not cfg.reduced_qp or cfg.solver != "daqp" or cfg.orientation_cost != 0.0:
+            raise ValueError("the compiled IK head solves the reduced position-only QP; use DiffIKArms "
+                             "(the mink head) for reduced_qp=False, another solver or an orientation cost")
+        names = list(motor_joint_names)
+        self.arm_motor_indices = np.array([i for i, n in enumerate(names) if any(k in n for k in ARM_JOINT_KEYS)])
+        self.ready = np.array([cfg.ready_pose.get(names[i], 0.0) for i in self.arm_motor_indices])
+        self.native_config = rt.DiffIkConfig()
+        for key in ("wrist_cost", "posture_cost", "lm_damping", "solver_damping", "max_iters", "rate_hz", "pos_tol",
+                    "step_tol", "max_step_rad", "stall_tol", "lowpass_tau_s", "limit_gain"):
+            setattr(self.native_config, key, getattr(cfg, key))
+        self._make_head = lambda: rt.DiffIkArms(str(scene_xml), names, [int(i) for i in self.arm_motor_indices],
+                                                [float(v) for v in self.ready], self.native_config)
+        self._standalone = None   # built on first use (loading the scene takes ~0.5 s)
+        self._stepper = None
+
+    @property
+    def _head(self):
+        if self._standalone is None:
+            self._standalone = self._make_head()
+        return self._standalone
+
+    def attach(self, stepper, policy_period_ticks: int) -> None:
+        """Run inside `stepper` (an EpisodeStepper) from its next POLICY entry on."""
+        stepper.enable_arm_ik([int(i) for i in self.arm_motor_indices], [float(v) for v in self.ready],
+                              self.native_config, int(policy_period_ticks))
+        self._stepper = stepper
+
+    def reset(self, q_motor) -> None:
+        self._head.reset(None if q_motor is None else np.asarray(q_motor, float))
+
+    def set_targets(self, left, right) -> None:
+        if self._stepper is not None:
+            return            # the stepper's head reads the targets from the command
+        self._head.set_targets(np.asarray(left, float), np.asarray(right, float))
+
+    def step(self, q_motor=None) -> np.ndarray:
+        return self._head.step(None if q_motor is None else np.asarray(q_motor, float))
+
+    def errors(self) -> np.ndarray:
+        if self._stepper is not None:
+            return np.array(self._stepper.arm_ik_errors)
+        return np.array(self._head.errors())
+
+    @property
+    def stats(self) -> dict:
+        return self._stepper.arm_ik_stats if self._stepper is not None else self._head.stats
+
+
+def ik_adapter_factory(config: IKConfig | None = None, backend: str = "compiled"):
+    """For `Episode(..., adapter_factory=...)`: an IK head on the episode's model.
+    backend "compiled" (default; in the C++ stepper) or "mink" (this module's reference)."""
+    if backend not in ("compiled", "mink"):
+        raise ValueError(f"IK backend must be 'compiled' or 'mink', not {backend!r}")
+
     def make(episode):
+        if backend == "compiled":
+            return CompiledIKArms(episode.model, episode.robot.joint_names, episode.scene_xml, config)
         return DiffIKArms(episode.model, episode.robot.joint_names, config)
     return make

@@ -15,23 +15,27 @@ from dataclasses import dataclass
 from typing import Callable, Iterable, Iterator
 
 _EPISODE = None
+# Adapter name -> IK head backend (python/handoff_tools/eval/ik_adapter.py): the compiled head
+# runs inside the C++ stepper; the mink head is the reference it is tested against.
+IK_ADAPTERS = {"ik": "compiled", "ik-mink": "mink"}
+ADAPTERS = ("none", *IK_ADAPTERS)
 
 
 @dataclass(frozen=True)
 class EpisodeSpec:
     """What a worker needs to build its Episode (picklable)."""
     policy: str
-    adapter: str = "none"           # "none" | "ik"
+    adapter: str = "none"           # "none" | "ik" (compiled head) | "ik-mink" (mink reference head)
     ik_lowpass_tau_s: float = 0.0
 
     def build(self):
         from handoff_tools.eval.episode import Episode, EpisodeConfig
         factory = None
-        if self.adapter == "ik":
+        if self.adapter in IK_ADAPTERS:
             from handoff_tools.eval.ik_adapter import IKConfig, ik_adapter_factory
-            factory = ik_adapter_factory(IKConfig(lowpass_tau_s=self.ik_lowpass_tau_s))
+            factory = ik_adapter_factory(IKConfig(lowpass_tau_s=self.ik_lowpass_tau_s), IK_ADAPTERS[self.adapter])
         elif self.adapter != "none":
-            raise ValueError(f"unknown adapter '{self.adapter}' (none, ik)")
+            raise ValueError(f"unknown adapter '{self.adapter}' (none, {', '.join(IK_ADAPTERS)})")
         return Episode(EpisodeConfig(policy=self.policy), factory)
 
 

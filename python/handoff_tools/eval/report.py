@@ -22,7 +22,7 @@ def collect(dirs) -> list[dict]:
         if v is None and w is None:
             raise FileNotFoundError(f"{d}: no velocity.json or workspace.json")
         src = v or w
-        name = src["policy"] + (" + IK" if src.get("adapter") == "ik" else "")
+        name = src["policy"] + (" + IK" if str(src.get("adapter", "")).startswith("ik") else "")
         if w is not None and not w.get("complete", True):
             name += f" (PARTIAL: {w['trials']}/{w['trials_expected']} trials)"
         rows.append({"name": name, "dir": d, "velocity": v, "workspace": w,

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from handoff_tools.eval import metrics
-from handoff_tools.eval.parallel import EpisodeSpec, default_workers, run_jobs
+from handoff_tools.eval.parallel import IK_ADAPTERS, EpisodeSpec, default_workers, run_jobs
 
 AXES = ("vx", "vy", "wz")
 
@@ -71,7 +71,7 @@ def run_velocity(policy: str, out_dir, adapter: str = "none", protocol: Velocity
         mae[axis] = metrics.velocity_mae([p["cmd"] for p in pts], [p["realized"] for p in pts])
         mae_time[axis] = float(np.mean([p["abs_err_time"] for p in pts]))
         falls[axis] = int(sum(p["fell"] for p in pts))
-    report = {"policy": policy, "adapter": adapter, "protocol": asdict(protocol),
+    report = {"policy": policy, "adapter": adapter, "ik_head": IK_ADAPTERS.get(adapter), "protocol": asdict(protocol),
               "realized_definition": "mean yaw-frame base twist over the measurement window",
               "mae": mae, "mae_time": mae_time, "falls": falls, "points": results}
     (out / "velocity.json").write_text(json.dumps(report, indent=1))
@@ -102,7 +102,7 @@ def plot_velocity(report: dict, path) -> Path:
         ax.set_ylabel(f"realized {axis} [{units[axis]}]")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    name = report["policy"] + (" + IK" if report.get("adapter") == "ik" else "")
+    name = report["policy"] + (" + IK" if str(report.get("adapter", "")).startswith("ik") else "")
     fig.suptitle(f"velocity tracking: {name}")
     fig.tight_layout()
     fig.savefig(path, dpi=110)

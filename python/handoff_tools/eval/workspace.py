@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from handoff_tools.eval import metrics
-from handoff_tools.eval.parallel import EpisodeSpec, default_workers, run_jobs
+from handoff_tools.eval.parallel import IK_ADAPTERS, EpisodeSpec, default_workers, run_jobs
 
 CSV_FIELDS = (["id", "set", "index"] + [f"target_{w}_{a}" for w in ("l", "r") for a in "xyz"] +
               [f"reached_{w}_{a}" for w in ("l", "r") for a in "xyz"] +
@@ -267,7 +267,7 @@ def run_workspace(policy: str, out_dir, adapter: str = "none", protocol: Workspa
     rows = sorted([r for r in read_trials(csv_path) if r["id"] in wanted], key=lambda r: r["id"])
     s = score(rows, protocol)
     hull_points = s.pop("_hull_points")
-    report = {"policy": policy, "adapter": adapter, **s, "complete": len(rows) == len(targets),
+    report = {"policy": policy, "adapter": adapter, "ik_head": IK_ADAPTERS.get(adapter), **s, "complete": len(rows) == len(targets),
               "trials_expected": len(targets), "protocol": asdict(protocol),
               "ik_lowpass_tau_s": ik_lowpass_tau_s,
               "choices": {
@@ -319,7 +319,7 @@ def plot_workspace(rows: list[dict], hull_points: np.ndarray, report: dict, path
         ax.set_aspect("equal")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8, loc="upper right")
-    name = report["policy"] + (" + IK" if report.get("adapter") == "ik" else "")
+    name = report["policy"] + (" + IK" if str(report.get("adapter", "")).startswith("ik") else "")
     fig.suptitle(f"{name}: forward half x >= 0, feasible {100 * report['feasible_frac']:.1f}%, hull "
                  f"{report['hull_vol_m3']:.3f} m³, robust WS {report['robust_ws_m3']:.3f} m³")
     fig.tight_layout()

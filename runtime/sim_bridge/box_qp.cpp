@@ -1,0 +1,94 @@
+#include "sim_bridge/box_qp.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace handoff {
+
+BoxQp::Status BoxQp::solve(const Matrix& H, const Vector& g, const Vector& lb, const Vector& ub, Vector& x) {
+  const int n = static_cast<int>(g.size());
+  iterations_ = 0;
+  for (int i = 0; i < n; ++i) {
+    if (!(lb[i] <= ub[i])) return Status::kInfeasible;  // also catches NaN bounds
+  }
+  // Start at the projection of 0 (the IK's "no motion" step, feasible whenever the joints are
+  // inside their limits); clamped variables start in the working set.
+  x_.resize(n);
+  state_.resize(n);
+  for (int i = 0; i < n; ++i) {
+    x_[i] = std::clamp(0.0, lb[i], ub[i]);
+    state_[i] = (lb[i] == ub[i] || (x_[i] == lb[i] && lb[i] > 0.0)) ? -1 : (x_[i] == ub[i] && ub[i] < 0.0 ? 1 : 0);
+  }
+  const double scale = 1.0 + g.cwiseAbs().maxCoeff() + H.cwiseAbs().maxCoeff() * (ub - lb).cwiseAbs().maxCoeff();
+  const double multiplier_tol = 1e-13 * (std::isfinite(scale) ? scale : 1.0);
+  const int max_iterations = 10 * n + 20;
+  for (iterations_ = 1; iterations_ <= max_iterations; ++iterations_) {
+    // Minimiser over the free variables with the others fixed.
+    free_.resize(n);
+    int nf = 0;
+    for (int i = 0; i < n; ++i) {
+      if (state_[i] == 0) free_[nf++] = i;
+    }
+    bool blocked = false;
+    if (nf > 0) {
+      h_free_.resize(nf, nf);
+      rhs_.resize(nf);
+      for (int a = 0; a < nf; ++a) {
+        const int i = free_[a];
+        double r = -g[i];
+        for (int j = 0; j < n; ++j) {
+          if (state_[j] != 0) r -= H(i, j) * x_[j];
+        }
+        rhs_[a] = r;
+        for (int b = 0; b < nf; ++b) h_free_(a, b) = H(i, free_[b]);
+      }
+      llt_.compute(h_free_);
+      if (llt_.info() != Eigen::Success) return Status::kNotConverged;  // H not positive definite
+      y_ = llt_.solve(rhs_);
+      // Step from x_F towards y, stopping at the first bound crossed.
+      double alpha = 1.0;
+      int block = -1, block_side = 0;
+      for (int a = 0; a < nf; ++a) {
+        const int i = free_[a];
+        const double p = y_[a] - x_[i];
+        if (y_[a] < lb[i] && p < 0.0) {
+          const double t = (lb[i] - x_[i]) / p;
+          if (t < alpha) alpha = t, block = i, block_side = -1;
+        } else if (y_[a] > ub[i] && p > 0.0) {
+          const double t = (ub[i] - x_[i]) / p;
+          if (t < alpha) alpha = t, block = i, block_side = 1;
+        }
+      }
+      alpha = std::max(alpha, 0.0);
+      for (int a = 0; a < nf; ++a) {
+        const int i = free_[a];
+        x_[i] = block < 0 ? y_[a] : std::clamp(x_[i] + alpha * (y_[a] - x_[i]), lb[i], ub[i]);
+      }
+      if (block >= 0) {
+        x_[block] = block_side < 0 ? lb[block] : ub[block];
+        state_[block] = block_side;
+        blocked = true;
+      }
+    }
+    if (blocked) continue;
+    // Subspace minimiser: optimal iff every fixed variable's multiplier has the right sign
+    // (gradient >= 0 at a lower bound, <= 0 at an upper bound).
+    gradient_.noalias() = H * x_;
+    gradient_ += g;
+    int release = -1;
+    double worst = multiplier_tol;
+    for (int i = 0; i < n; ++i) {
+      if (state_[i] == 0 || lb[i] == ub[i]) continue;
+      const double violation = state_[i] < 0 ? -gradient_[i] : gradient_[i];
+      if (violation > worst) worst = violation, release = i;
+    }
+    if (release < 0) {
+      x = x_;
+      return Status::kSolved;
+    }
+    state_[release] = 0;
+  }
+  return Status::kNotConverged;
+}
+
+}  // namespace handoff

@@ -1,0 +1,203 @@
+#include "sim_bridge/diff_ik_arms.hpp"
+
+#include <mujoco/mujoco.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "sim_bridge/mujoco_sim.hpp"  // SimError
+
+namespace handoff {
+
+DiffIkArms::DiffIkArms(const mjModel* model, const std::vector<std::string>& motor_joints,
+                       const std::vector<int>& arm_motor_indices, const std::vector<double>& ready,
+                       const DiffIkConfig& config, const std::string& root_body,
+                       const std::array<std::string, 2>& wrist_bodies)
+    : model_(model), config_(config), arm_motor_indices_(arm_motor_indices), ready_(ready) {
+  if (model_ == nullptr) throw SimError("diff-IK arms: no model");
+  if (arm_motor_indices.size() != ready.size()) throw SimError("diff-IK arms: one ready value per arm motor");
+  if (arm_motor_indices.empty() || static_cast<int>(arm_motor_indices.size()) > BoxQp::kMaxVars) {
+    throw SimError("diff-IK arms: between 1 and " + std::to_string(BoxQp::kMaxVars) + " arm motors");
+  }
+  if (config_.rate_hz <= 0.0 || config_.max_iters < 0) throw SimError("diff-IK arms: bad rate or iteration count");
+  const int n = static_cast<int>(motor_joints.size());
+  std::vector<int> joint(n);
+  for (int i = 0; i < n; ++i) {
+    joint[i] = mj_name2id(model_, mjOBJ_JOINT, motor_joints[i].c_str());
+    if (joint[i] < 0) throw SimError("diff-IK arms: joint '" + motor_joints[i] + "' is not in the model");
+  }
+  std::vector<bool> is_arm(n, false);
+  for (int i : arm_motor_indices_) {
+    if (i < 0 || i >= n || is_arm[i]) throw SimError("diff-IK arms: arm motor index out of range or repeated");
+    if (model_->jnt_type[joint[i]] != mjJNT_HINGE) throw SimError("diff-IK arms: arm joints must be hinges");
+    is_arm[i] = true;
+    arm_qadr_.push_back(model_->jnt_qposadr[joint[i]]);
+  }
+  for (int i = 0; i < n; ++i) {
+    if (is_arm[i]) continue;
+    other_motor_indices_.push_back(i);
+    other_qadr_.push_back(model_->jnt_qposadr[joint[i]]);
+    other_lo_.push_back(model_->jnt_range[2 * joint[i]]);
+    other_hi_.push_back(model_->jnt_range[2 * joint[i] + 1]);
+  }
+  // QP variables in DoF order (mink's column order), each with its limits and ready value.
+  std::vector<int> order(arm_motor_indices_.size());
+  for (size_t k = 0; k < order.size(); ++k) order[k] = static_cast<int>(k);
+  std::sort(order.begin(), order.end(), [&](int a, int b) {
+    return model_->jnt_dofadr[joint[arm_motor_indices_[a]]] < model_->jnt_dofadr[joint[arm_motor_indices_[b]]];
+  });
+  const int nv = static_cast<int>(order.size());
+  var_lower_.resize(nv);
+  var_upper_.resize(nv);
+  var_ready_.resize(nv);
+  for (int k = 0; k < nv; ++k) {
+    const int j = joint[arm_motor_indices_[order[k]]];
+    var_dof_.push_back(model_->jnt_dofadr[j]);
+    var_qadr_.push_back(model_->jnt_qposadr[j]);
+    const bool limited = model_->jnt_limited[j] != 0;
+    var_lower_[k] = limited ? model_->jnt_range[2 * j] : -mjMAXVAL;
+    var_upper_[k] = limited ? model_->jnt_range[2 * j + 1] : mjMAXVAL;
+    var_ready_[k] = ready_[order[k]];
+  }
+  root_body_ = mj_name2id(model_, mjOBJ_BODY, root_body.c_str());
+  if (root_body_ < 0) throw SimError("diff-IK arms: body '" + root_body + "' is not in the model");
+  for (int k = 0; k < 2; ++k) {
+    wrist_body_[k] = mj_name2id(model_, mjOBJ_BODY, wrist_bodies[k].c_str());
+    if (wrist_body_[k] < 0) throw SimError("diff-IK arms: body '" + wrist_bodies[k] + "' is not in the model");
+  }
+  data_ = mj_makeData(model_);
+  if (data_ == nullptr) throw SimError("diff-IK arms: mj_makeData failed");
+  jacp_.assign(3 * model_->nv, 0.0);
+  qvel_.assign(model_->nv, 0.0);
+  q_call_.assign(model_->nq, 0.0);
+  output_.assign(arm_motor_indices_.size(), 0.0);
+  filtered_.assign(arm_motor_indices_.size(), 0.0);
+  H_.resize(nv, nv);
+  g_.resize(nv);
+  lb_.resize(nv);
+  ub_.resize(nv);
+  dq_.resize(nv);
+  reset(nullptr);
+}
+
+DiffIkArms::~DiffIkArms() {
+  if (data_ != nullptr) mj_deleteData(data_);
+}
+
+void DiffIkArms::set_frozen(const double* q_motor) {
+  // A frozen joint outside its limit is clipped just inside (as the Python adapter does):
+  // it never moves, so this is only kinematic.
+  for (size_t k = 0; k < other_qadr_.size(); ++k) {
+    const double v = q_motor[other_motor_indices_[k]];
+    const double lo = other_lo_[k], hi = other_hi_[k];
+    data_->qpos[other_qadr_[k]] = hi > lo ? std::clamp(v, lo + 1e-6, hi - 1e-6) : v;
+  }
+}
+
+void DiffIkArms::update_kinematics() {
+  mj_kinematics(model_, data_);
+  mj_comPos(model_, data_);  // cdof, for mj_jacBody
+}
+
+void DiffIkArms::reset(const double* q_motor) {
+  std::copy(model_->qpos0, model_->qpos0 + model_->nq, data_->qpos);
+  if (q_motor != nullptr) set_frozen(q_motor);
+  for (size_t k = 0; k < arm_qadr_.size(); ++k) data_->qpos[arm_qadr_[k]] = ready_[k];
+  update_kinematics();
+  output_ = ready_;
+  filtered_ = ready_;
+}
+
+void DiffIkArms::set_targets(const double* left, const double* right) {
+  targets_[0] = Eigen::Vector3d(left[0], left[1], left[2]);
+  targets_[1] = Eigen::Vector3d(right[0], right[1], right[2]);
+}
+
+void DiffIkArms::world_errors(std::array<Eigen::Vector3d, 2>& e) const {
+  using RowMat3 = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
+  const Eigen::Map<const RowMat3> R(data_->xmat + 9 * root_body_);
+  const Eigen::Map<const Eigen::Vector3d> p(data_->xpos + 3 * root_body_);
+  for (int k = 0; k < 2; ++k) {
+    const Eigen::Map<const Eigen::Vector3d> w(data_->xpos + 3 * wrist_body_[k]);
+    e[k] = w - (p + R * targets_[k]);
+  }
+}
+
+std::array<double, 2> DiffIkArms::errors() const {
+  std::array<Eigen::Vector3d, 2> e;
+  world_errors(e);
+  return {e[0].norm(), e[1].norm()};
+}
+
+std::vector<double> DiffIkArms::qpos() const { return std::vector<double>(data_->qpos, data_->qpos + model_->nq); }
+
+const std::vector<double>& DiffIkArms::step(const double* q_motor) {
+  const DiffIkConfig& c = config_;
+  const int nv = static_cast<int>(var_dof_.size());
+  const double dt = 1.0 / c.rate_hz;
+  ++stats_.calls;
+  if (q_motor != nullptr) set_frozen(q_motor);
+  update_kinematics();
+  std::copy(data_->qpos, data_->qpos + model_->nq, q_call_.begin());
+  const double c2 = c.wrist_cost * c.wrist_cost;
+  const double p2 = c.posture_cost * c.posture_cost;
+  std::array<Eigen::Vector3d, 2> e;
+  double previous = std::numeric_limits<double>::infinity();
+  for (int it = 0; it < c.max_iters; ++it) {
+    world_errors(e);
+    const double worst = std::max(e[0].norm(), e[1].norm());
+    if (worst < c.pos_tol || previous - worst < c.stall_tol) break;
+    previous = worst;
+    // Objective and limit box (see the header).
+    H_.setZero();
+    g_.setZero();
+    double mu = 0.0;
+    for (int w = 0; w < 2; ++w) {
+      mj_jacBody(model_, data_, jacp_.data(), nullptr, wrist_body_[w]);
+      for (int a = 0; a < nv; ++a) {
+        const int da = var_dof_[a];
+        const double ja0 = jacp_[da], ja1 = jacp_[model_->nv + da], ja2 = jacp_[2 * model_->nv + da];
+        g_[a] += c2 * (ja0 * e[w][0] + ja1 * e[w][1] + ja2 * e[w][2]);
+        for (int b = 0; b < nv; ++b) {
+          const int db = var_dof_[b];
+          H_(a, b) += c2 * (ja0 * jacp_[db] + ja1 * jacp_[model_->nv + db] + ja2 * jacp_[2 * model_->nv + db]);
+        }
+      }
+      mu += c.lm_damping * c2 * e[w].squaredNorm();
+    }
+    for (int a = 0; a < nv; ++a) {
+      const double q = data_->qpos[var_qadr_[a]];
+      g_[a] += p2 * (q - var_ready_[a]);
+      H_(a, a) += p2 + c.solver_damping + mu;
+      lb_[a] = c.limit_gain * (var_lower_[a] - q);
+      ub_[a] = c.limit_gain * (var_upper_[a] - q);
+    }
+    if (qp_.solve(H_, g_, lb_, ub_, dq_) != BoxQp::Status::kSolved) {
+      // Hold the last target: undo this call's partial steps.
+      ++stats_.infeasible;
+      std::copy(q_call_.begin(), q_call_.end(), data_->qpos);
+      update_kinematics();
+      break;
+    }
+    ++stats_.iterations;
+    const double biggest = dq_.cwiseAbs().maxCoeff();
+    if (c.max_step_rad > 0.0 && biggest > c.max_step_rad) dq_ *= c.max_step_rad / biggest;
+    // mink integrates the step as a velocity dq/dt over dt: same arithmetic, same rounding.
+    for (int a = 0; a < nv; ++a) qvel_[var_dof_[a]] = dq_[a] / dt;
+    mj_integratePos(model_, data_->qpos, qvel_.data(), dt);
+    for (int a = 0; a < nv; ++a) qvel_[var_dof_[a]] = 0.0;
+    update_kinematics();
+    if (dq_.norm() < c.step_tol) break;
+  }
+  for (size_t k = 0; k < arm_qadr_.size(); ++k) output_[k] = data_->qpos[arm_qadr_[k]];
+  if (c.lowpass_tau_s > 0.0) {
+    const double alpha = dt / (c.lowpass_tau_s + dt);
+    for (size_t k = 0; k < output_.size(); ++k) filtered_[k] += alpha * (output_[k] - filtered_[k]);
+  } else {
+    filtered_ = output_;
+  }
+  return filtered_;
+}
+
+}  // namespace handoff
