@@ -37,6 +37,14 @@ def test_smoke_velocity_and_workspace_and_report(tmp_path):
     assert (out / "workspace_hull.png").stat().st_size > 0
     md, html = write_report([out])
     assert "Robust WS" in md.read_text() and "holosoma-g1-walk + IK" in md.read_text() and html.is_file()
+    header = next(line for line in md.read_text().splitlines() if "Robust WS" in line)
+    assert header.count(" | ") == 5              # the |Δv| pipes are escaped: six columns
+    assert data["ik_head"] == "compiled"
+
+
+def test_report_prints_small_volumes_legibly():
+    from handoff_tools.eval.report import _volume
+    assert _volume(0.12345) == "0.12" and _volume(0.00023) == "0.0002" and _volume(0.0) == "0.00"
 
 
 def test_targets_are_seeded_and_prefix_stable():

@@ -3,7 +3,7 @@
   handoff eval velocity  --policy NAME_OR_PATH [--adapter ik|ik-mink] --out DIR [--points-per-axis N]
   handoff eval workspace --policy NAME_OR_PATH [--adapter ik|ik-mink] --out DIR [--discovery N] [--accuracy M] [--seed 42]
   handoff eval report DIR... [--out DIR]
-  handoff eval throughput [--policy NAME] [--seconds S]
+  handoff eval throughput [--policy NAME] [--seconds S] [--adapter A] [--workers N]
 """
 
 from __future__ import annotations
@@ -60,6 +60,7 @@ def add_eval_parser(sub) -> None:
     t.add_argument("--policy", default="holosoma-g1-walk")
     t.add_argument("--seconds", type=float, default=10.0)
     t.add_argument("--adapter", choices=ADAPTERS, default="none")
+    t.add_argument("--workers", type=int, default=2, help="concurrent processes (the protocol uses 2)")
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
@@ -96,11 +97,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
         print(f"wrote {md} and {html}")
         return 0
     if args.eval_command == "throughput":
-        from handoff_tools.eval.episode import measure_throughput
-        factory = None
-        if args.adapter in IK_ADAPTERS:
-            from handoff_tools.eval.ik_adapter import ik_adapter_factory
-            factory = ik_adapter_factory(backend=IK_ADAPTERS[args.adapter])
-        print(json.dumps(measure_throughput(args.policy, args.seconds, factory), indent=1))
+        from handoff_tools.eval.episode import measure_throughput_parallel
+        print(json.dumps(measure_throughput_parallel(args.policy, args.seconds, args.adapter, args.workers),
+                         indent=1))
         return 0
     return 2

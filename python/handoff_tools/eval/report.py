@@ -34,8 +34,17 @@ def _cells(r: dict) -> list[str]:
     v, w = r["velocity"], r["workspace"]
     out = [f"{v['mae'][a]:.2f}" if v else "–" for a in ("vx", "vy", "wz")]
     out.append(f"{100 * w['feasible_frac']:.1f}" if w else "–")
-    out.append(f"{w['robust_ws_m3']:.2f}" if w else "–")
+    out.append(_volume(w["robust_ws_m3"]) if w else "–")
     return out
+
+
+def _volume(v: float) -> str:
+    # The paper prints two decimals; a near-zero baseline would read "0.00".
+    return f"{v:.2f}" if v >= 0.01 or v == 0.0 else f"{v:.4f}"
+
+
+def _md(cell: str) -> str:
+    return cell.replace("|", "\\|")   # |Δvx| inside a Markdown table cell
 
 
 HEADER = ["Method", "|Δvx|", "|Δvy|", "|Δωz|", "Feas.", "Robust WS"]
@@ -63,8 +72,8 @@ def write_report(dirs, out_dir=None) -> tuple[Path, Path]:
     rows = collect(dirs)
     out = Path(out_dir) if out_dir else Path(dirs[0])
     out.mkdir(parents=True, exist_ok=True)
-    md = ["| " + " | ".join(HEADER) + " |", "|" + "---|" * len(HEADER), "| " + " | ".join(UNITS) + " |"]
-    md += ["| " + " | ".join([r["name"], *_cells(r)]) + " |" for r in rows]
+    md = ["| " + " | ".join(map(_md, HEADER)) + " |", "|" + "---|" * len(HEADER), "| " + " | ".join(UNITS) + " |"]
+    md += ["| " + " | ".join(map(_md, [r["name"], *_cells(r)])) + " |" for r in rows]
     md += ["", *[f"- {n}" for n in _notes(rows)], ""]
     for r in rows:
         for p in r["plots"]:
