@@ -20,24 +20,44 @@ from handoff_training.models.student import Critic, StudentActor, StudentCfg
 from handoff_training.rl.config import TrainCfg
 
 
-def _make_env(cfg: TrainCfg, device: str):
+def _make_env(cfg: TrainCfg, device: str, task=None):
     os.environ.setdefault("WANDB_MODE", "disabled")
     from mjlab.envs import ManagerBasedRlEnv
     from mjlab.rl import RslRlVecEnvWrapper
 
-    from handoff_training.tasks.student_env import student_env_cfg
+    from handoff_training.tasks.student_env import finalize_rewards, student_env_cfg
 
     if cfg.task != "student":
         raise SystemExit(f"task '{cfg.task}' is not implemented yet (available: student)")
-    env_cfg = student_env_cfg(cfg.ppo.num_envs)
+    env_cfg = student_env_cfg(cfg.ppo.num_envs, task)
     if cfg.ablation:
         from handoff_training.ablations import apply_to_student_env, resolve
         apply_to_student_env(env_cfg, resolve(cfg.ablation))
     elif cfg.stability:
         from handoff_training.rewards.stability import add_stability_rewards
         add_stability_rewards(env_cfg)
+    finalize_rewards(env_cfg)      # terms added above get the fall-delay mask too
     env_cfg.seed = cfg.seed
     return RslRlVecEnvWrapper(ManagerBasedRlEnv(cfg=env_cfg, device=device))
+
+
+def _student_task(dcfg, wbc_ckpt: str | None):
+    """The student task for a distillation config. Recovery flags (and with them the fallen
+    resets) only where a recovery teacher supervises the flagged samples - without one they would
+    be unsupervised fallen robots; ablation rows set their own fraction on top. Motion clips only
+    when a trained WBC teacher is queried, and then the clip set it was trained on."""
+    from dataclasses import replace
+
+    from handoff_training.tasks.student_env import StudentTaskCfg
+    from handoff_training.tasks.wbc_env import checkpoint_motion_task, is_wbc_checkpoint
+
+    names = {t.name for t in dcfg.teachers}
+    task = StudentTaskCfg(motion_reference=False)
+    if "amp" not in names:
+        task = replace(task, command=replace(task.command, rel_recover_envs=0.0))
+    if "wbc" in names and wbc_ckpt and is_wbc_checkpoint(wbc_ckpt):
+        task = replace(task, motion_reference=True, motion=checkpoint_motion_task(wbc_ckpt))
+    return task
 
 
 class Trainer:
@@ -51,10 +71,6 @@ class Trainer:
         torch.manual_seed(cfg.seed)
         self.cfg, self.device, self.out = cfg, device, Path(out)
         self.out.mkdir(parents=True, exist_ok=True)
-        self.env = _make_env(cfg, device)
-        self.proprio = proprio
-        base = self.env.unwrapped
-        obs = self.env.get_observations()
         from handoff_training.teachers.checkpoint_teacher import CheckpointTeacher, loco_recovery_distillation_cfg
         if cfg.ablation:
             from handoff_training.ablations import distillation_cfg, resolve
@@ -62,6 +78,11 @@ class Trainer:
         else:
             dcfg = {"walker": walker_distillation_cfg, "handoff": handoff_distillation_cfg,
                     "loco-recovery": loco_recovery_distillation_cfg}[cfg.distill](cfg.kl_anneal_updates)
+        wbc_ckpt = cfg.wbc_teacher or (teacher_checkpoints or {}).get("wbc")
+        self.env = _make_env(cfg, device, _student_task(dcfg, wbc_ckpt))
+        self.proprio = proprio
+        base = self.env.unwrapped
+        obs = self.env.get_observations()
         self.actor = StudentActor(StudentCfg(num_experts=dcfg.num_experts, init_std=cfg.student_init_std)).to(device)
         assert obs["actor"].shape[1] == self.actor.cfg.obs_dim, obs["actor"].shape
         self.critic = Critic(obs["critic"].shape[1]).to(device)
@@ -75,11 +96,12 @@ class Trainer:
         offset = torch.as_tensor(term._offset, dtype=torch.float32)
         offset = offset[0] if offset.dim() > 1 else offset.expand(len(JOINT_NAMES))
         self.teachers = {}
-        from handoff_training.tasks.wbc_env import WbcTeacher, is_wbc_checkpoint
-        wbc_ckpt = cfg.wbc_teacher or (teacher_checkpoints or {}).get("wbc")
+        from handoff_training.tasks.wbc_env import WbcTeacher, env_reference_fn, is_wbc_checkpoint
         for tc in dcfg.teachers:
             if tc.name == "wbc" and wbc_ckpt and is_wbc_checkpoint(wbc_ckpt):   # handoff train teacher-wbc
-                self.teachers["wbc"] = WbcTeacher(wbc_ckpt, base.num_envs, device)
+                # its reference terms: the clip frame the student env plays for it (term `motion`)
+                self.teachers["wbc"] = WbcTeacher(wbc_ckpt, base.num_envs, device,
+                                                  reference_fn=env_reference_fn(base, "motion"))
             elif tc.name in (teacher_checkpoints or {}):   # a trained teacher (handoff train teacher-*)
                 self.teachers[tc.name] = CheckpointTeacher(teacher_checkpoints[tc.name], base, device)
             elif tc.name == "loco":

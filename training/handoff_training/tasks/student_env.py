@@ -8,19 +8,25 @@ rewards and curriculum replaced by the student's:
   * actor observation: one 107-D frame term (contract terms and scales, contract joint
     order) with an 11-frame history, which mjlab flattens oldest-first = frame_major;
   * action: joint position targets in contract joint order, scale 0.25 effort/kp;
-  * rewards: the B.4 task terms and the inherited TWIST2 regularisation (subset, see below).
+  * rewards: the B.4 task terms and the inherited TWIST2 regularisation: every B.1 regularisation
+    term of the WBC teacher except joint_limit and self_collisions (`STUDENT_REWARD_WEIGHTS`);
+  * recovery-flagged envs (20 %, drawn at reset) start in delayed fallen states
+    (tasks/delayed_fall.py, the recovery teacher's reset): limp for d ~ U{1..250} steps after a
+    root kick, rewards masked to 0 meanwhile, and no fall termination for them;
+  * command `motion` (when `StudentTaskCfg.motion_reference`): clips played per env without
+    touching the robot, so the WBC teacher queried during distillation gets real reference
+    terms (joint angles and root terms of the current clip frame).
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import torch
 import yaml
 
 from mjlab.envs import ManagerBasedRlEnvCfg
 from mjlab.envs import mdp as envs_mdp
-from mjlab.envs.mdp.actions import JointPositionActionCfg
 from mjlab.managers.command_manager import CommandTerm, CommandTermCfg
 from mjlab.managers.observation_manager import ObservationGroupCfg, ObservationTermCfg
 from mjlab.managers.reward_manager import RewardTermCfg
@@ -29,6 +35,9 @@ from mjlab.tasks.velocity import mdp as vel_mdp
 from mjlab.utils.lab_api.math import quat_apply_inverse
 
 from handoff_training.export import TEMPLATE
+from handoff_training.tasks.delayed_fall import (DelayedFall, DelayedFallActionCfg, FallenResetCfg,
+                                                 delay_fraction, mask_rewards_during_delay)
+from handoff_training.tasks import wbc_env as W
 
 _CONTRACT = yaml.safe_load(TEMPLATE.read_text())
 JOINT_NAMES: tuple[str, ...] = tuple(_CONTRACT["joint_names"])
@@ -53,6 +62,11 @@ class HandoffCommandCfg(CommandTermCfg):
     rel_standing_envs: float = 0.2     # velocity part zero (alpha ~ 0: WBC teacher regime)
     rel_hold_upper_envs: float = 0.5   # z and wrists at the hold values (plain walking)
     rel_recover_envs: float = 0.2      # recovery flag at reset (paper C.2)
+    fallen_reset: FallenResetCfg = field(default_factory=FallenResetCfg)   # flagged envs start fallen
+    # z and wrist commands read from the reference clip frame (term `reference_term`) on this
+    # fraction of envs, so they agree with what the WBC teacher tracks; 0 = sampled as above.
+    rel_reference_upper_envs: float = 0.0
+    reference_term: str = "motion"
     gait_period_s: float = float(_CONTRACT["gait"]["period_s"])
     gait_offsets: tuple[float, float] = tuple(_CONTRACT["gait"]["offsets"])
     stand_still_lin: float = float(_CONTRACT["gait"]["stand_still_lin"])
@@ -74,6 +88,8 @@ class HandoffCommand(CommandTerm):
         self.hold = torch.tensor(cfg.hold, device=dev)
         self.command_buf = self.hold.repeat(n, 1)
         self.recover = torch.zeros(n, dtype=torch.bool, device=dev)
+        self.upper_from_ref = torch.zeros(n, dtype=torch.bool, device=dev)
+        self.fall = DelayedFall.of(env) if cfg.fallen_reset.enabled else None
         self.offsets = torch.tensor(cfg.gait_offsets, device=dev)
         self.phase = self.offsets.repeat(n, 1)
         self.standing = torch.zeros(n, dtype=torch.bool, device=dev)
@@ -89,10 +105,19 @@ class HandoffCommand(CommandTerm):
         s, c = torch.sin(self.phase), torch.cos(self.phase)
         return torch.stack([s[:, 0], c[:, 0], s[:, 1], c[:, 1]], dim=-1)
 
+    def stance(self, ratio: float) -> torch.Tensor:
+        return expected_stance(self.phase, self.standing, ratio)
+
     def reset(self, env_ids):
         if env_ids is None:
             env_ids = torch.arange(self.num_envs, device=self.device)
         self.recover[env_ids] = torch.rand(len(env_ids), device=self.device) < self.cfg.rel_recover_envs
+        if self.fall is not None:
+            # Runs after the reset events (mjlab resets commands after applying them), so the
+            # kick lands on the freshly reset root state.
+            f = self.cfg.fallen_reset
+            delayed = self.recover[env_ids] & (torch.rand(len(env_ids), device=self.device) < f.ratio)
+            self.fall.start(env_ids, delayed, f)
         self.phase[env_ids] = self.offsets
         self.standing[env_ids] = False
         return super().reset(env_ids)
@@ -106,6 +131,7 @@ class HandoffCommand(CommandTerm):
         hold_upper = torch.rand(k, device=self.device) < self.cfg.rel_hold_upper_envs
         cmd[hold_upper, 3:] = self.hold[3:]
         self.command_buf[env_ids] = cmd
+        self.upper_from_ref[env_ids] = torch.rand(k, device=self.device) < self.cfg.rel_reference_upper_envs
 
     def _update_command(self, env_ids) -> None:
         """Advance the gait clock exactly as the runtime does (GaitClock.advance)."""
@@ -120,12 +146,47 @@ class HandoffCommand(CommandTerm):
         phase = torch.where(restart.unsqueeze(-1), self.offsets.expand_as(phase), phase)
         self.phase[ids] = phase
         self.standing[ids] = still
+        self._follow_reference(env_ids)
+
+    def _follow_reference(self, env_ids) -> None:
+        if self.cfg.rel_reference_upper_envs <= 0.0:
+            return
+        mask = self.upper_from_ref.clone()
+        if env_ids is not None:
+            only = torch.zeros_like(mask)
+            only[env_ids] = True
+            mask &= only
+        if mask.any():
+            if self.cfg.reference_term not in self._env.command_manager.active_terms:
+                raise ValueError(f"rel_reference_upper_envs needs the '{self.cfg.reference_term}' clip term "
+                                 "(StudentTaskCfg.motion_reference)")
+            ref = self._env.command_manager.get_term(self.cfg.reference_term)
+            upper = reference_upper_command(ref, wrist_body_ids(self._env))
+            upper = torch.maximum(torch.minimum(upper, self.hi[3:]), self.lo[3:])
+            self.command_buf[mask, 3:] = upper[mask]
 
     def _update_metrics(self) -> None:
         v = self.robot.data.root_link_lin_vel_b
         w = self.robot.data.root_link_ang_vel_b
         self.metrics["error_vel_xy"] = torch.linalg.vector_norm(self.command_buf[:, :2] - v[:, :2], dim=-1)
         self.metrics["error_wz"] = (self.command_buf[:, 2] - w[:, 2]).abs()
+
+
+def expected_stance(phase: torch.Tensor, standing: torch.Tensor, ratio: float) -> torch.Tensor:
+    """Expected contact per foot [N, 2]: stance in the first `ratio` of each foot's cycle (phase
+    in [-pi, pi)); both feet while the clock is frozen by a stand-still command."""
+    frac = (phase + math.pi) / (2 * math.pi)
+    return (frac < ratio) | standing.unsqueeze(-1)
+
+
+def reference_upper_command(ref, wrist_ids: torch.Tensor) -> torch.Tensor:
+    """[N, 7] = the clip frame's root height (terrain origin) and both wrist positions in its
+    pelvis frame: the 10-D command's z, pL, pR that a clip frame stands for."""
+    rel = ref.body_pos_w[:, wrist_ids] - ref.root_pos_w.unsqueeze(1)
+    quat = ref.root_quat_w.unsqueeze(1).expand(-1, rel.shape[1], -1)
+    wrists = quat_apply_inverse(quat, rel).reshape(rel.shape[0], -1)
+    z = (ref.root_pos_w[:, 2] - ref.offset[:, 2]).unsqueeze(-1)
+    return torch.cat([z, wrists], -1)
 
 
 # ----------------------------------------------------------------------------- observations
@@ -221,45 +282,124 @@ def ang_vel_xy_l2(env) -> torch.Tensor:
     return env.scene["robot"].data.root_link_ang_vel_b[:, :2].square().sum(-1)
 
 
+def _handoff(env) -> HandoffCommand:
+    return env.command_manager.get_term("handoff")
+
+
+def gait_phase_contact(env, stance_ratio: float = 0.6) -> torch.Tensor:
+    """Fraction of feet whose ground contact matches the student gait clock's expected stance
+    (the locomotion teacher's kernel; the clock is conditioned on the commanded motion)."""
+    contact = env.scene["feet_ground_contact"].data.found > 0
+    return (_handoff(env).stance(stance_ratio) == contact).float().mean(-1)
+
+
+def feet_air_time_gait(env, target: float = 0.5) -> torch.Tensor:
+    """B.1's swing-time bonus (target 0.5 s), gait-gated: paid only while the gait clock runs
+    (no bonus for stepping under a stand-still command)."""
+    return W.air_time_bonus(env, target) * (~_handoff(env).standing).float()
+
+
+def bad_orientation_unless_recovering(env, limit_angle: float) -> torch.Tensor:
+    """Fall termination for the envs that are not recovery-flagged: flagged envs start fallen
+    and are meant to get up."""
+    return vel_mdp.bad_orientation(env, limit_angle=limit_angle) & ~_handoff(env).recover
+
+
+# B.4, task block.
+B4_TASK_WEIGHTS: dict[str, float] = {
+    "tracking_hand_pos": 6.0, "tracking_root_translation_z": 1.0, "tracking_root_rotation": 1.0,
+    "tracking_root_linear_vel": 1.0, "tracking_root_angular_vel": 1.0, "gait_phase_contact": 0.5,
+}
+# B.4 inherits all of B.1's regularisation except these two.
+B4_DROPPED_FROM_B1: tuple[str, ...] = ("joint_limit", "self_collisions")
+STUDENT_REWARD_WEIGHTS: dict[str, float] = {
+    **B4_TASK_WEIGHTS,
+    **{k: w for k, w in W.WBC_REWARD_WEIGHTS.items() if not k.startswith("tracking_") and k not in B4_DROPPED_FROM_B1},
+}
+
+
+@dataclass(frozen=True)
+class StudentTaskCfg:
+    command: HandoffCommandCfg = field(default_factory=HandoffCommandCfg)
+    reward_weights: dict = field(default_factory=lambda: dict(STUDENT_REWARD_WEIGHTS))
+    gait_phase_contact: bool = True        # B.4 lists it "(when on)": the switch
+    hand_pos_std: float = 0.1
+    stance_ratio: float = 0.6              # gait_phase_contact, as the locomotion teacher's
+    air_time_target_s: float = 0.5
+    fall_limit_angle_deg: float = 70.0
+    motion_reference: bool = True          # play clips (term `motion`) for the WBC teacher
+    motion: W.WbcTaskCfg = field(default_factory=W.WbcTaskCfg)   # which clips (clips / synth_kinds / cop_filter)
+
+
+def student_reward_terms(task: StudentTaskCfg) -> dict[str, RewardTermCfg]:
+    funcs = {
+        "tracking_hand_pos": (track_hand_pos, {"std": task.hand_pos_std}),
+        "tracking_root_translation_z": (track_root_z, {}),
+        "tracking_root_rotation": (track_root_rotation, {}),
+        "tracking_root_linear_vel": (track_lin_vel, {}),
+        "tracking_root_angular_vel": (track_ang_vel, {}),
+        "gait_phase_contact": (gait_phase_contact, {"stance_ratio": task.stance_ratio}),
+        "alive": (envs_mdp.is_alive, {}), "feet_slip": (W.feet_slip, {}),
+        "feet_contact_forces": (W.feet_contact_forces, {}), "feet_stumble": (W.feet_stumble, {}),
+        "dof_pos_limits": (W.dof_pos_limits_gauss, {}), "dof_torque_limits": (W.dof_torque_limits, {}),
+        "dof_vel": (envs_mdp.joint_vel_l2, {}), "dof_acc": (envs_mdp.joint_acc_l2, {}),
+        "action_rate_l2": (envs_mdp.action_rate_l2, {}),
+        "feet_air_time": (feet_air_time_gait, {"target": task.air_time_target_s}),
+        "ang_vel_xy": (ang_vel_xy_l2, {}), "ankle_dof_acc": (W.ankle_dof_acc, {}),
+        "ankle_dof_vel": (W.ankle_dof_vel, {}),
+    }
+    weights = dict(task.reward_weights)
+    if not task.gait_phase_contact:
+        weights.pop("gait_phase_contact", None)
+    missing = set(weights) - set(funcs)
+    if missing:
+        raise ValueError(f"unknown student reward terms {sorted(missing)}")
+    return {k: RewardTermCfg(func=funcs[k][0], weight=w, params=funcs[k][1]) for k, w in weights.items()}
+
+
+def finalize_rewards(env_cfg) -> ManagerBasedRlEnvCfg:
+    """Delay-mask every reward term when the fallen resets are on; call again after adding terms
+    (stability stack, ablations) - wrapped terms are left as they are."""
+    if env_cfg.commands["handoff"].fallen_reset.enabled:
+        env_cfg.rewards = mask_rewards_during_delay(env_cfg.rewards)
+    return env_cfg
+
+
 # ----------------------------------------------------------------------------- config
 
-def student_env_cfg(num_envs: int = 4096) -> ManagerBasedRlEnvCfg:
+def student_env_cfg(num_envs: int = 4096, task: StudentTaskCfg | None = None) -> ManagerBasedRlEnvCfg:
     from mjlab.asset_zoo.robots import G1_ACTION_SCALE
     from mjlab.tasks.velocity.config.g1.env_cfgs import unitree_g1_flat_env_cfg
 
+    task = task or StudentTaskCfg()
     cfg = unitree_g1_flat_env_cfg()
     cfg.scene.num_envs = num_envs
-    cfg.commands = {"handoff": HandoffCommandCfg()}
-    cfg.actions = {"joint_pos": JointPositionActionCfg(entity_name="robot", actuator_names=JOINT_NAMES,
-                                                       preserve_order=True, scale=G1_ACTION_SCALE,
-                                                       use_default_offset=True)}
+    cfg.commands = {}
+    if task.motion_reference:   # first, so the handoff term reads this step's clip frame
+        cfg.commands["motion"] = W.MotionReferenceCfg(task=task.motion, reference_state_init=False,
+                                                      resample_at_end=True)
+    cfg.commands["handoff"] = replace(task.command)
+    # Limp while a recovery-flagged env's fall delay runs (a plain position action otherwise).
+    cfg.actions = {"joint_pos": DelayedFallActionCfg(entity_name="robot", actuator_names=JOINT_NAMES,
+                                                     preserve_order=True, scale=G1_ACTION_SCALE,
+                                                     use_default_offset=True)}
+    critic_terms = {"frame": ObservationTermCfg(func=student_frame), "extras": ObservationTermCfg(func=critic_extras)}
+    # Privileged remaining fall delay (the masked rewards depend on it), only where envs can be
+    # flagged: the critic of a run without recovery keeps its shape (resumable checkpoints).
+    if task.command.fallen_reset.enabled and task.command.rel_recover_envs > 0:
+        critic_terms["fall_delay"] = ObservationTermCfg(func=delay_fraction)
     cfg.observations = {
         "actor": ObservationGroupCfg(
             terms={"frame": ObservationTermCfg(func=student_frame, history_length=11, flatten_history_dim=True)},
             concatenate_terms=True, enable_corruption=False),
-        "critic": ObservationGroupCfg(
-            terms={"frame": ObservationTermCfg(func=student_frame), "extras": ObservationTermCfg(func=critic_extras)},
-            concatenate_terms=True, enable_corruption=False),
+        "critic": ObservationGroupCfg(terms=critic_terms, concatenate_terms=True, enable_corruption=False),
     }
-    cfg.rewards = {
-        # Task (B.4)
-        "tracking_hand_pos": RewardTermCfg(func=track_hand_pos, weight=6.0),
-        "tracking_root_translation_z": RewardTermCfg(func=track_root_z, weight=1.0),
-        "tracking_root_rotation": RewardTermCfg(func=track_root_rotation, weight=1.0),
-        "tracking_root_linear_vel": RewardTermCfg(func=track_lin_vel, weight=1.0),
-        "tracking_root_angular_vel": RewardTermCfg(func=track_ang_vel, weight=1.0),
-        # Inherited TWIST2 regularisation (B.1 minus joint_limit / self_collisions)
-        "alive": RewardTermCfg(func=envs_mdp.is_alive, weight=0.5),
-        "dof_pos_limits": RewardTermCfg(func=envs_mdp.joint_pos_limits, weight=-5.0),
-        "dof_vel": RewardTermCfg(func=envs_mdp.joint_vel_l2, weight=-1e-4),
-        "dof_acc": RewardTermCfg(func=envs_mdp.joint_acc_l2, weight=-5e-8),
-        "action_rate_l2": RewardTermCfg(func=envs_mdp.action_rate_l2, weight=-0.1),
-        "ang_vel_xy": RewardTermCfg(func=ang_vel_xy_l2, weight=-0.01),
-    }
+    cfg.rewards = student_reward_terms(task)
     cfg.terminations = {
         "time_out": TerminationTermCfg(func=vel_mdp.time_out, time_out=True),
-        "fell_over": TerminationTermCfg(func=vel_mdp.bad_orientation, params={"limit_angle": math.radians(70.0)}),
+        "fell_over": TerminationTermCfg(func=bad_orientation_unless_recovering,
+                                        params={"limit_angle": math.radians(task.fall_limit_angle_deg)}),
     }
     cfg.curriculum = {}
     cfg.metrics = {}
-    return cfg
+    return finalize_rewards(cfg)

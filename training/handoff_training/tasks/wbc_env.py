@@ -135,6 +135,11 @@ class MotionReferenceCfg(CommandTermCfg):
     resampling_time_range: tuple[float, float] = (1e9, 1e9)    # only at reset
     task: WbcTaskCfg = field(default_factory=WbcTaskCfg)
     key_bodies: tuple[str, ...] = KEY_BODIES
+    # WBC task: a reset starts the robot in the clip's state and the episode ends with the clip.
+    # A reference played inside another task (the student's, for the WBC teacher during
+    # distillation) leaves the robot alone and replaces a finished clip by a new one.
+    reference_state_init: bool = True
+    resample_at_end: bool = False
 
     def build(self, env) -> "MotionReference":
         return MotionReference(self, env)
@@ -201,10 +206,10 @@ class MotionReference(CommandTerm):
         return self.lib.body_ang_vel[self.frame, 0]
 
     # -- lifecycle
-    def _resample_command(self, env_ids: torch.Tensor) -> None:
+    def _pick(self, env_ids: torch.Tensor) -> torch.Tensor:
+        """Random clip and start frame for env_ids, clip xy shifted onto the env origin; the global
+        start frame index."""
         k = len(env_ids)
-        if k == 0:
-            return
         self.clip[env_ids] = torch.randint(0, self.lib.num_clips, (k,), device=self.device)
         span = (self.lib.length[self.clip[env_ids]] - 2).clamp_min(1).float()
         self.t[env_ids] = torch.floor(torch.rand(k, device=self.device) * span)
@@ -214,6 +219,16 @@ class MotionReference(CommandTerm):
         off[:, :2] = origin[:, :2] - self.lib.body_pos[f, 0, :2]
         off[:, 2] = origin[:, 2]
         self.offset[env_ids] = off
+        return f
+
+    def _resample_command(self, env_ids: torch.Tensor) -> None:
+        k = len(env_ids)
+        if k == 0:
+            return
+        f = self._pick(env_ids)
+        if not self.cfg.reference_state_init:
+            return
+        off = self.offset[env_ids]
         lim = self.robot.data.soft_joint_pos_limits[env_ids]
         jp = torch.clip(self.lib.joint_pos[f], lim[..., 0], lim[..., 1])
         self.robot.write_joint_state_to_sim(jp, self.lib.joint_vel[f], env_ids=env_ids)
@@ -223,7 +238,12 @@ class MotionReference(CommandTerm):
         self.robot.reset(env_ids=env_ids)
 
     def _update_command(self, env_ids=None) -> None:
-        self.t += self.frames_per_step
+        ids = slice(None) if env_ids is None else env_ids    # the reset path advances only its envs
+        self.t[ids] += self.frames_per_step
+        if self.cfg.resample_at_end:
+            done = self.finished.nonzero().flatten()
+            if len(done):
+                self._pick(done)
 
     def _update_metrics(self) -> None:
         self.metrics["error_joint_pos"] = (self.joint_pos - self.robot.data.joint_pos).abs().mean(-1)
@@ -408,13 +428,18 @@ def self_collisions(env, threshold: float = 10.0):
     return (torch.linalg.vector_norm(f, dim=-1) > threshold).float().reshape(env.num_envs, -1).sum(-1)
 
 
-def feet_air_time(env, target: float = 0.5):
-    """Swing-time bonus at touchdown, gated on the reference moving (no bonus for stepping in place)."""
+def air_time_bonus(env, target: float = 0.5):
+    """Swing-time bonus summed over the feet touching down this step: min(last air time, target)."""
     s = _feet(env)
     touchdown = (s.current_contact_time > 0) & (s.current_contact_time <= env.step_dt + 1e-6)
     bonus = ((s.last_air_time - target) * touchdown.float()).clamp(max=0.0) + (touchdown.float() * target)
+    return bonus.sum(-1)
+
+
+def feet_air_time(env, target: float = 0.5):
+    """Swing-time bonus at touchdown, gated on the reference moving (no bonus for stepping in place)."""
     moving = torch.linalg.vector_norm(_ref(env).root_lin_vel_w[:, :2], dim=-1) > 0.1
-    return bonus.sum(-1) * moving.float()
+    return air_time_bonus(env, target) * moving.float()
 
 
 def ang_vel_xy(env):
@@ -625,6 +650,7 @@ def make_wbc_trainer(cfg, out, device: str = "cpu", resume: bool = False, task: 
             torch.save({"kind": "teacher-wbc", "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
                         "optimizer": self.opt.state_dict(), "iter": self.iteration, "lr": self.lr,
                         "actor_cfg": asdict(self.actor.cfg), "train_cfg": asdict(self.cfg),
+                        "motion": motion_data_cfg(self.task),
                         "default_joint_pos": self.env.unwrapped.scene["robot"].data.default_joint_pos[0].cpu(),
                         "joint_names": list(self.env.unwrapped.scene["robot"].joint_names)}, path)
             return path
@@ -641,14 +667,37 @@ def is_wbc_checkpoint(path) -> bool:
         return False
 
 
+def motion_data_cfg(task: WbcTaskCfg) -> dict:
+    """The clip set a WBC teacher was trained on (stored in its checkpoint, so a student env can
+    play the same clips for it)."""
+    return {"clips": [str(c) for c in task.clips], "synth_kinds": list(task.synth_kinds), "cop_filter": task.cop_filter}
+
+
+def checkpoint_motion_task(path) -> WbcTaskCfg:
+    """WbcTaskCfg with the clip set stored in a teacher-wbc checkpoint (defaults for older ones)."""
+    m = torch.load(path, map_location="cpu", weights_only=False).get("motion") or {}
+    d = WbcTaskCfg()
+    return WbcTaskCfg(clips=tuple(m.get("clips", d.clips)), synth_kinds=tuple(m.get("synth_kinds", d.synth_kinds)),
+                      cop_filter=bool(m.get("cop_filter", d.cop_filter)))
+
+
+def env_reference_fn(env, term_name: str = "motion"):
+    """WbcTeacher.reference_fn for a teacher queried inside another env that plays clips in a
+    MotionReference command term: the 35 reference terms of that term's current clip frame."""
+    term = env.command_manager.get_term(term_name)
+    return lambda command: reference_terms(term)
+
+
 class WbcTeacher:
     """A trained WBC checkpoint as a distillation teacher: same call as OnnxTeacher,
     (proprio dict, 10-D command) -> (mean [N, 29], std [29]) in student action units (the WBC task
     uses the student's joint order, action scale and default offset, so units coincide).
 
-    Its 35 reference terms come from `reference_fn(command)`; the default derives them from the
+    Its 35 reference terms come from `reference_fn(command)`. In distillation the student env plays
+    motion clips (its `motion` term) and the trainer passes `env_reference_fn(env)`, so the teacher
+    tracks a real clip frame. Without one, `reference_from_command` derives a stand-in from the
     student command (ref vxy = c[0:2], ref z = c[3], upright, yaw rate = c[2], ref joints = default
-    pose) - a stand-in until the student env plays motion clips for the WBC teacher."""
+    pose)."""
 
     def __init__(self, checkpoint, num_envs: int, device: str = "cpu", std: float | None = None,
                  reference_fn=None) -> None:
