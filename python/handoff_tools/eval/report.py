@@ -22,7 +22,10 @@ def collect(dirs) -> list[dict]:
         if v is None and w is None:
             raise FileNotFoundError(f"{d}: no velocity.json or workspace.json")
         src = v or w
-        name = src["policy"] + (" + IK" if str(src.get("adapter", "")).startswith("ik") else "")
+        policy = str(src["policy"])
+        if policy.endswith((".onnx", ".yaml", ".yml")):   # a contract path: its file name reads better
+            policy = Path(policy).stem
+        name = policy + (" + IK" if str(src.get("adapter", "")).startswith("ik") else "")
         if w is not None and not w.get("complete", True):
             name += f" (PARTIAL: {w['trials']}/{w['trials_expected']} trials)"
         rows.append({"name": name, "dir": d, "velocity": v, "workspace": w,
