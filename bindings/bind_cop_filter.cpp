@@ -70,7 +70,8 @@ void bind_cop_filter(py::module_& m) {
   py::class_<CopFilter>(m, "CopFilter")
       .def(py::init<>())
       .def("configure", &CopFilter::configure, py::arg("mjcf_path"), py::arg("joint_names"), py::arg("config"),
-           py::arg("lower") = std::vector<double>{}, py::arg("upper") = std::vector<double>{})
+           py::arg("lower") = std::vector<double>{}, py::arg("upper") = std::vector<double>{},
+           py::arg("payload") = std::vector<handoff::PayloadMass>{})
       .def_property(
           "config", [](CopFilter& f) { return f.config(); },
           [](CopFilter& f, const CopFilterConfig& c) { f.config() = c; })

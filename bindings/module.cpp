@@ -70,8 +70,17 @@ PYBIND11_MODULE(_runtime, m) {
       .value("CLAMPED", CommandStatus::kClamped)
       .value("REJECTED", CommandStatus::kRejected);
 
+  py::class_<handoff::PayloadMass>(m, "PayloadMass")
+      .def_readonly("name", &handoff::PayloadMass::name)
+      .def_readonly("body", &handoff::PayloadMass::body)
+      .def_readonly("mass", &handoff::PayloadMass::mass)
+      .def_readonly("pos", &handoff::PayloadMass::pos)
+      .def_readonly("half_size", &handoff::PayloadMass::half_size);
+
   py::class_<RobotConfig>(m, "RobotConfig")
       .def_static("load", &RobotConfig::load, py::arg("yaml_path"))
+      .def_readonly("payload_enabled", &RobotConfig::payload_enabled)
+      .def_readonly("payload", &RobotConfig::payload)
       .def_readonly("name", &RobotConfig::name)
       .def_readonly("default_root_height", &RobotConfig::default_root_height)
       .def_property_readonly("num_joints", &RobotConfig::num_joints)

@@ -195,7 +195,8 @@ void Controller::configure(const RobotConfig& robot, const PolicyContract& contr
       lower.push_back(j.soft_pos_limit[0]);
       upper.push_back(j.soft_pos_limit[1]);
     }
-    next->cop_filter.configure(resolve_model_path(robot.mjcf), robot.joint_names(), cop, lower, upper);
+    next->cop_filter.configure(resolve_model_path(robot.mjcf), robot.joint_names(), cop, lower, upper,
+                               robot.payload_enabled ? robot.payload : std::vector<PayloadMass>{});
   }
 
   const int n = robot.num_joints();

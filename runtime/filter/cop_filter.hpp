@@ -37,6 +37,8 @@
 
 #include <Eigen/Dense>
 
+#include "common/robot_config.hpp"  // PayloadMass
+
 struct mjModel_;
 struct mjData_;
 
@@ -82,9 +84,12 @@ class CopFilter {
 
   // mjcf_path: the raw robot MJCF (mjlab's g1.xml); joint_names: motor order (29).
   // lower/upper: target limits (soft limits) applied to the corrected joints; empty = none.
+  // payload: masses the robot carries (robot YAML `payload`), welded to their bodies exactly
+  // as the sim scene adds them (python/handoff_tools/sim/scene.py), so the CoM the filter
+  // protects is the loaded robot's.
   void configure(const std::string& mjcf_path, const std::vector<std::string>& joint_names,
                  const CopFilterConfig& config, const std::vector<double>& lower = {},
-                 const std::vector<double>& upper = {});
+                 const std::vector<double>& upper = {}, const std::vector<PayloadMass>& payload = {});
   bool configured() const { return model_ != nullptr; }
   CopFilterConfig& config() { return cfg_; }
 

@@ -159,3 +159,38 @@ def test_property_squat_states_active_branch(kin, filt, squat_state, seed, step)
     assert r.corrected == (r.h_pred_raw < 0.02)
     if not r.corrected:
         assert np.array_equal(out, target)
+
+
+def test_payload_moves_the_filter_com_to_the_scene_models(kin):
+    """With the robot YAML's payload (on by default, as in the runtime), the filter's whole-body
+    CoM equals the sim scene's (python/handoff_tools/sim/scene.py adds the same masses through
+    Python's mjSpec): an independent model, compared at random poses."""
+    import mujoco
+
+    from handoff_tools.eval.episode import ensure_scene
+    from conftest import REPO_ROOT
+
+    robot = rt.RobotConfig.load(str(REPO_ROOT / "config" / "robots" / "g1_29dof.yaml"))
+    assert robot.payload_enabled and sum(p.mass for p in robot.payload) > 1.0
+    loaded = rt.CopFilter()
+    loaded.configure(str(kin.mjcf), kin.joint_names, rt.CopFilterConfig(), payload=robot.payload)
+    bare = make_filter(kin)
+    model = mujoco.MjModel.from_xml_path(str(ensure_scene()))
+    data = mujoco.MjData(model)
+    root = model.body("pelvis").id
+    qadr = [model.jnt_qposadr[model.joint(n).id] for n in kin.joint_names]
+    rng = np.random.default_rng(4)
+    shifts = []
+    for _ in range(5):
+        j, quat = random_state(kin, rng)
+        data.qpos[:] = model.qpos0
+        data.qpos[model.jnt_qposadr[model.body_jntadr[root]]:][:7] = [0, 0, 0, *quat]
+        data.qpos[qadr] = j
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        scene_com = data.subtree_com[root].copy()      # the pelvis subtree is the whole robot
+        loaded.evaluate(j, quat)
+        bare.evaluate(j, quat)
+        np.testing.assert_allclose(loaded.com, scene_com, atol=1e-9)   # both with the base at the origin
+        shifts.append(np.linalg.norm(np.asarray(loaded.com) - np.asarray(bare.com)))
+    assert min(shifts) > 1e-3                      # the payload moves the CoM measurably
