@@ -1,6 +1,7 @@
 """Student task (appendix B.4, C.2): the reward table, each reward kernel against a hand computation
-on a constructed state, recovery-flagged envs reset into delayed fallen states, and the motion
-clips the student env plays for the WBC teacher's reference terms."""
+on a constructed state, recovery-flagged envs reset into delayed fallen states, the motion
+clips the student env plays for the WBC teacher's reference terms, and the C.5 domain
+randomisation exposed to the critic only (A.4)."""
 import math
 import re
 import sys
@@ -20,6 +21,7 @@ from handoff_training.tasks import student_env as S  # noqa: E402
 from handoff_training.tasks import wbc_env as W  # noqa: E402
 from handoff_training.tasks.delayed_fall import (FallenResetCfg, delay_masked, mask_rewards_during_delay,  # noqa: E402
                                                  unmasked_func)
+from handoff_training.tasks.randomization import FOOT_GEOMS, DomainRandCfg, dr_params  # noqa: E402
 
 # B.4 as printed: the task block plus B.1's regularisation without joint_limit / self_collisions.
 B4 = {
@@ -279,7 +281,8 @@ def test_recovery_flagged_envs_reset_into_delayed_falls():
     flagged = cmd.recover.clone()
     df = env.delayed_fall
     assert torch.equal(df.active, flagged) and (df.delay_left[flagged] <= max_delay).all()
-    assert obs["critic"].shape[1] == 107 + 10 + 1
+    assert obs["critic"].shape[1] == 107 + 10 + 99 + 1 + 1         # frame | extras | dr_params | flag | delay
+    assert torch.equal(obs["critic"][:, -2], flagged.float())
     assert torch.allclose(obs["critic"][:, -1], df.delay_left.float() / max_delay)
     # the kick: flagged roots move right after the reset, unflagged ones start at rest
     v = env.scene["robot"].data.root_link_vel_w
@@ -381,7 +384,7 @@ def test_wbc_teacher_gets_the_clip_reference_terms(tmp_path):
                    ppo=PpoCfg(num_envs=4, num_steps_per_env=3, num_learning_epochs=1, num_mini_batches=1))
     tr = Trainer(cfg, tmp_path / "run")
     base = tr.env.unwrapped
-    assert tr.env.get_observations()["critic"].shape[1] == 107 + 10     # no recovery in this row
+    assert tr.env.get_observations()["critic"].shape[1] == 107 + 10 + 99     # no recovery in this row
     ref = base.command_manager.get_term("motion")
     teacher = tr.teachers["wbc"]
     command = base.command_manager.get_command("handoff")
@@ -391,3 +394,118 @@ def test_wbc_teacher_gets_the_clip_reference_terms(tmp_path):
     assert not torch.allclose(frame[:, W.REF_OFFSET:], teacher.reference_from_command(command))
     logs = tr.learn(1)
     assert math.isfinite(logs["kl_body"]) and tr.iteration == 1
+
+
+# ----------------------------------------------------------------------------- domain randomisation (C.5, A.4)
+
+# dr_params layout (tasks/randomization.py): offsets inside the 99-D block of the critic
+CRITIC_DR = slice(107 + 10, 107 + 10 + 99)
+DR = dict(friction=slice(0, 1), strength=slice(1, 30), base=slice(30, 31), bias=slice(31, 60), hands=slice(60, 66),
+          kp=slice(66, 95), lag=slice(95, 96), payload=slice(96, 99))
+NO_RECOVERY = S.HandoffCommandCfg(rel_recover_envs=0.0)
+
+
+def test_domain_randomization_is_a_task_field_and_critic_only():
+    from mjlab.asset_zoo.robots.unitree_g1.g1_constants import G1_ARTICULATION
+    assert S.StudentTaskCfg().domain_rand == DomainRandCfg() and DomainRandCfg().enabled
+    cfg = S.student_env_cfg(4, S.StudentTaskCfg(motion_reference=False))
+    actor = cfg.observations["actor"].terms
+    assert list(actor) == ["frame"] and actor["frame"].func is S.student_frame and actor["frame"].history_length == 11
+    critic = cfg.observations["critic"].terms
+    assert list(critic) == ["frame", "extras", "dr_params", "recover", "fall_delay"]
+    assert critic["dr_params"].func is dr_params and critic["dr_params"].params["cfg"] == DomainRandCfg()
+    assert critic["frame"].params == {"biased": False}          # true joints for the critic, biased for the actor
+    payloads = {f"payload_{n}" for n, _, _ in DomainRandCfg().payload_masses}
+    dr_events = {"base_mass", "foot_friction", "pd_gains", "motor_strength", "encoder_bias", "hand_forces",
+                 "actuation_delay"}
+    assert dr_events | payloads <= set(cfg.events) and "base_com" not in cfg.events
+    assert {a.delay_max_lag for a in cfg.scene.entities["robot"].articulation.actuators} == {4}
+    off = S.student_env_cfg(4, S.StudentTaskCfg(motion_reference=False, domain_rand=DomainRandCfg(enabled=False)))
+    assert not (dr_events | {"base_com"}) & set(off.events) and payloads <= set(off.events)
+    assert "dr_params" in off.observations["critic"].terms        # same critic shape, nominal values
+    assert {a.delay_max_lag for a in off.scene.entities["robot"].articulation.actuators} == {0}
+    assert {a.delay_max_lag for a in G1_ARTICULATION.actuators} == {0}    # mjlab's shared robot cfg untouched
+
+
+def test_dr_params_in_the_critic_differ_across_envs_when_on():
+    torch.manual_seed(5)
+    n = 8
+    dr = DomainRandCfg()
+    from mjlab.envs import ManagerBasedRlEnv
+    env = ManagerBasedRlEnv(cfg=S.student_env_cfg(n, S.StudentTaskCfg(motion_reference=False, command=NO_RECOVERY)),
+                            device="cpu")
+    obs, _ = env.reset()
+    assert obs["actor"].shape == (n, 11 * 107) and obs["critic"].shape == (n, 107 + 10 + 99)
+    block = obs["critic"][:, CRITIC_DR]
+    for name, sl in DR.items():              # every randomised quantity varies across envs
+        assert (block[:, sl].std(0) > 0).any(), name
+    robot = env.scene["robot"]
+    within = lambda x, r: bool(((x >= r[0] - 1e-5) & (x <= r[1] + 1e-5)).all())
+    assert within(block[:, DR["friction"]], dr.foot_friction) and within(block[:, DR["strength"]], dr.motor_strength_scale)
+    assert within(block[:, DR["kp"]], dr.kp_scale) and within(block[:, DR["base"]], dr.base_mass_add_kg)
+    assert within(block[:, DR["hands"]], dr.hand_force_n)
+    assert torch.allclose(block[:, DR["bias"]], robot.data.encoder_bias)
+    for i, (_, _, kg) in enumerate(dr.payload_masses):
+        assert within(block[:, 96 + i], (kg * 0.9, kg * 1.1))
+    # the drawn lag is the one mjlab's actuator delay buffers apply, and it holds over the episode
+    lags = block[:, DR["lag"]].squeeze(-1) * dr.delay_max_lag
+    for _ in range(3):
+        obs, *_ = env.step(torch.zeros(n, 29))
+    for act in robot.actuators:
+        assert torch.equal(act._delay_buffer.current_lags.float(), lags)
+    assert torch.equal(obs["critic"][:, CRITIC_DR][:, DR["lag"]].squeeze(-1) * dr.delay_max_lag, lags)
+    # encoder bias: in the actor's joint positions (contract order), not in the critic's
+    ids = S.contract_joint_ids(env)
+    q_true = (robot.data.joint_pos - robot.data.default_joint_pos)[:, ids]
+    assert torch.allclose(obs["actor"][:, -107:-107 + 29], q_true + robot.data.encoder_bias[:, ids], atol=1e-6)
+    assert torch.allclose(obs["critic"][:, :29], q_true, atol=1e-6)
+
+
+def test_dr_params_are_nominal_when_off():
+    from mjlab.envs import ManagerBasedRlEnv
+    n = 4
+    dr = DomainRandCfg(enabled=False)
+    env = ManagerBasedRlEnv(cfg=S.student_env_cfg(n, S.StudentTaskCfg(motion_reference=False, command=NO_RECOVERY,
+                                                                      domain_rand=dr)), device="cpu")
+    obs, _ = env.reset()
+    assert obs["actor"].shape == (n, 11 * 107) and obs["critic"].shape == (n, 107 + 10 + 99)
+    block = obs["critic"][:, CRITIC_DR]
+    assert torch.allclose(block, block[:1].expand_as(block))              # the same in every env
+    robot, mj = env.scene["robot"], env.sim.mj_model
+    feet = robot.indexing.geom_ids[robot.find_geoms(FOOT_GEOMS)[0]].cpu().numpy()
+    nominal = torch.cat([torch.tensor([float(mj.geom_friction[feet, 0].mean())]), torch.ones(29),
+                         torch.zeros(1 + 29 + 6), torch.ones(29), torch.zeros(1),
+                         torch.tensor([kg for _, _, kg in dr.payload_masses])])     # payloads at the YAML masses
+    assert torch.allclose(block[0], nominal, atol=1e-5)
+    assert all(act._delay_buffer is None for act in robot.actuators)
+    assert torch.equal(robot.data.encoder_bias, torch.zeros_like(robot.data.encoder_bias))
+
+
+def test_trainer_no_dr_switch_and_resume_guard(tmp_path):
+    import argparse
+
+    from handoff_training.cli import _apply_run_options, add_parsers
+    from handoff_training.rl.config import PpoCfg, TrainCfg
+    from handoff_training.rl.trainer import Trainer
+
+    parser = argparse.ArgumentParser()
+    add_parsers(parser.add_subparsers())
+    args = parser.parse_args(["train", "student", "--no-dr", "--device", "cpu", "--out", "x"])
+    assert not _apply_run_options(TrainCfg(), args)[0].domain_rand and TrainCfg().domain_rand
+    env = _env(S.StudentTaskCfg(motion_reference=False))
+    ckpt = _fake_wbc_checkpoint(tmp_path / "wbc.pt", env)
+    cfg = TrainCfg(distill="ablation", ablation="direct", wbc_teacher=str(ckpt), save_interval=100, domain_rand=False,
+                   ppo=PpoCfg(num_envs=4, num_steps_per_env=3, num_learning_epochs=1, num_mini_batches=1))
+    tr = Trainer(cfg, tmp_path / "run")
+    critic = tr.env.get_observations()["critic"]
+    assert critic.shape[1] == tr.critic.normalizer.mean.numel() == 107 + 10 + 99      # taken from the env
+    assert torch.allclose(critic[:, CRITIC_DR], critic[:1, CRITIC_DR].expand(4, -1))
+    logs = tr.learn(1)
+    assert math.isfinite(logs["value"]) and tr.iteration == 1
+    # a checkpoint whose critic had another input size (a run from before dr_params) says so
+    data = torch.load(tr.save(), weights_only=False)
+    from handoff_training.models.student import Critic
+    data["critic"] = Critic(107 + 10).state_dict()
+    torch.save(data, tmp_path / "run" / "model_1.pt")
+    with pytest.raises(SystemExit, match="117-D.*216-D"):
+        Trainer(cfg, tmp_path / "run", resume=True)

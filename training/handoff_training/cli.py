@@ -29,6 +29,9 @@ def add_parsers(sub) -> None:
                             "sigma init 0.5 (the teacher's); see rl/config.py CPU_DEMO")
     train.add_argument("--device", default=None, help="cpu or cuda:0 (default: cuda if available)")
     train.add_argument("--stability", action="store_true", help="add the B.5 stability reward stack (student, teacher-wbc)")
+    train.add_argument("--no-dr", dest="no_dr", action="store_true",
+                       help="no domain randomisation (student incl. ablation rows, teacher-wbc); the critic "
+                            "keeps its dr_params block at nominal values")
     train.set_defaults(func=cmd_train)
     export = sub.add_parser("export", help="export a trained student to ONNX with its runtime contract")
     export.add_argument("checkpoint", metavar="RUN_OR_CHECKPOINT")
@@ -91,6 +94,8 @@ def _apply_run_options(cfg, args: argparse.Namespace):
         cfg = replace(cfg, max_iterations=args.iterations)
     if args.save_interval:
         cfg = replace(cfg, save_interval=args.save_interval)
+    if getattr(args, "no_dr", False):
+        cfg = replace(cfg, domain_rand=False)
     return cfg, _select_device(args)
 
 

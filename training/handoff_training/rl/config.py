@@ -35,6 +35,7 @@ class TrainCfg:
     stability: bool = False            # B.5 stability stack on this policy's rewards
     wbc_teacher: str | None = None     # teacher-wbc checkpoint (model_N.pt) for distillation
     student_init_std: float = 1.0      # the student's shared sigma at init (appendix C.4: 1.0)
+    domain_rand: bool = True           # C.5 domain randomisation (critic block stays, nominal, when off)
     ppo: PpoCfg = field(default_factory=PpoCfg)
 
 

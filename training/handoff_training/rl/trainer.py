@@ -41,11 +41,12 @@ def _make_env(cfg: TrainCfg, device: str, task=None):
     return RslRlVecEnvWrapper(ManagerBasedRlEnv(cfg=env_cfg, device=device))
 
 
-def _student_task(dcfg, wbc_ckpt: str | None):
+def _student_task(dcfg, wbc_ckpt: str | None, domain_rand: bool = True):
     """The student task for a distillation config. Recovery flags (and with them the fallen
     resets) only where a recovery teacher supervises the flagged samples - without one they would
     be unsupervised fallen robots; ablation rows set their own fraction on top. Motion clips only
-    when a trained WBC teacher is queried, and then the clip set it was trained on."""
+    when a trained WBC teacher is queried, and then the clip set it was trained on. `domain_rand`
+    False: no randomisation (TrainCfg.domain_rand, `--no-dr`)."""
     from dataclasses import replace
 
     from handoff_training.tasks.student_env import StudentTaskCfg
@@ -57,7 +58,19 @@ def _student_task(dcfg, wbc_ckpt: str | None):
         task = replace(task, command=replace(task.command, rel_recover_envs=0.0))
     if "wbc" in names and wbc_ckpt and is_wbc_checkpoint(wbc_ckpt):
         task = replace(task, motion_reference=True, motion=checkpoint_motion_task(wbc_ckpt))
+    if not domain_rand:
+        task = replace(task, domain_rand=replace(task.domain_rand, enabled=False))
     return task
+
+
+def _check_critic_input(state: dict, critic, ckpt) -> None:
+    """A clear error instead of a shape mismatch when the critic observation changed since the
+    checkpoint (e.g. runs from before the student critic got the 99-D dr_params block)."""
+    own = critic.state_dict()
+    if any(k in own and v.shape != own[k].shape for k, v in state.items()):
+        have, want = state["normalizer.mean"].numel(), own["normalizer.mean"].numel()
+        raise SystemExit(f"{ckpt}: its critic takes a {have}-D observation, this env's critic gives {want}-D "
+                         "(the layout changed since, e.g. the dr_params block): start a new run folder")
 
 
 class Trainer:
@@ -79,7 +92,7 @@ class Trainer:
             dcfg = {"walker": walker_distillation_cfg, "handoff": handoff_distillation_cfg,
                     "loco-recovery": loco_recovery_distillation_cfg}[cfg.distill](cfg.kl_anneal_updates)
         wbc_ckpt = cfg.wbc_teacher or (teacher_checkpoints or {}).get("wbc")
-        self.env = _make_env(cfg, device, _student_task(dcfg, wbc_ckpt))
+        self.env = _make_env(cfg, device, _student_task(dcfg, wbc_ckpt, cfg.domain_rand))
         self.proprio = proprio
         base = self.env.unwrapped
         obs = self.env.get_observations()
@@ -130,6 +143,7 @@ class Trainer:
         except Exception:
             return
         data = torch.load(ckpt, map_location=self.device, weights_only=False)
+        _check_critic_input(data["critic"], self.critic, ckpt)
         self.actor.load_state_dict(data["actor"])
         self.critic.load_state_dict(data["critic"])
         self.opt.load_state_dict(data["optimizer"])
@@ -272,7 +286,7 @@ class Trainer:
                 logs = {"surrogate": surrogate.item(), "value": value_loss.item(), "entropy": entropy.item(),
                         "distill": distill.item(), "approx_kl": float(kl), **dlogs}
                 for j, e in enumerate(self.distill.cfg.experts):
-                    logs[f"gate_{e}"] = float(gate[:, j].mean())
+                    logs[f"gate_{e}"] = float(gate[:, j].detach().mean())
                 for k, v in logs.items():
                     sums[k] = sums.get(k, 0.0) + v
                 count += 1

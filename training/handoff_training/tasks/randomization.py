@@ -1,6 +1,9 @@
 """Domain randomisation (paper appendix C.5) and payload masses on mjlab's event system,
-shared by the WBC, locomotion and student tasks. Every randomised value is read back from the
-simulator (per-env model fields / data) by `dr_params`, a critic-only observation term.
+used by the WBC teacher and student tasks (`WbcTaskCfg.domain_rand`, `StudentTaskCfg.domain_rand`).
+Every randomised value is read back from the simulator (per-env model fields / data) by
+`dr_params`, a critic-only observation term; only the payload draws (which share a body with the
+base-mass draw) and the lag are recorded by their events. `enabled=False`: no randomisation, the
+payloads at their YAML masses, `dr_params` at nominal values (same size).
 
 The paper names the randomised quantities but not their ranges; the ranges below are ours
 (mjlab's G1 velocity defaults where mjlab has one: foot friction, encoder bias) and live in
@@ -73,9 +76,12 @@ class actuation_delay:
 
 def with_actuator_delay(env_cfg, max_lag: int):
     """Enable mjlab's per-actuator command delay buffers (lag held; set by `actuation_delay`)."""
-    art = env_cfg.scene.entities["robot"].articulation
-    art.actuators = tuple(dataclasses.replace(a, delay_min_lag=0, delay_max_lag=max_lag, delay_hold_prob=1.0)
-                          for a in art.actuators)
+    # A new articulation cfg, not an in-place edit: mjlab's G1 robot cfg shares one module-level
+    # articulation object, so mutating it would give every later env (DR off too) delay buffers.
+    robot = env_cfg.scene.entities["robot"]
+    art = robot.articulation
+    robot.articulation = dataclasses.replace(art, actuators=tuple(
+        dataclasses.replace(a, delay_min_lag=0, delay_max_lag=max_lag, delay_hold_prob=1.0) for a in art.actuators))
     return env_cfg
 
 
@@ -121,14 +127,18 @@ def _with_payload(ev: dict, cfg: DomainRandCfg) -> dict:
 
     if cfg.payload:
         for name, body, kg in cfg.payload_masses:
-            lo, hi = cfg.payload_mass_scale
+            # the mass spread is randomisation: DR off carries the YAML estimate exactly
+            lo, hi = cfg.payload_mass_scale if cfg.enabled else (1.0, 1.0)
             ev[f"payload_{name}"] = EventTermCfg(mode="startup", func=add_body_mass, params={
-                "asset_cfg": SceneEntityCfg("robot", body_names=(body,)), "mass_range": (kg * lo, kg * hi)})
+                "asset_cfg": SceneEntityCfg("robot", body_names=(body,)), "mass_range": (kg * lo, kg * hi),
+                "record": name})
     return ev
 
 
-def _add_body_mass(env, env_ids, mass_range, asset_cfg) -> None:
-    """Startup event: add a point mass (uniform in mass_range, kg) at each listed body's CoM."""
+def _add_body_mass(env, env_ids, mass_range, asset_cfg, record: str | None = None) -> None:
+    """Startup event: add a point mass (uniform in mass_range, kg) at each listed body's CoM.
+    `record`: keep the draw as robot._handoff_payload[record] [N] (first body), for dr_params -
+    a payload on the base body cannot be told apart from the base-mass draw in body_mass."""
     robot = env.scene[asset_cfg.name]
     if env_ids is None:
         env_ids = torch.arange(env.num_envs, device=env.device)
@@ -136,6 +146,9 @@ def _add_body_mass(env, env_ids, mass_range, asset_cfg) -> None:
     add = torch.empty(len(env_ids), len(gids), device=env.device).uniform_(*mass_range)
     model = robot.data.model
     model.body_mass[env_ids[:, None], gids[None, :]] += add
+    if record is not None:
+        store = robot.__dict__.setdefault("_handoff_payload", {})
+        store.setdefault(record, torch.zeros(env.num_envs, device=env.device))[env_ids] = add[:, 0]
 
 
 def _payload_event():
@@ -156,13 +169,12 @@ def apply_domain_randomization(env_cfg, cfg: DomainRandCfg = DomainRandCfg()):
     return env_cfg
 
 
-class _DrIndex:
-    cache: dict[int, dict] = {}
-
-
 def _index(env, cfg: DomainRandCfg) -> dict:
-    key = id(env)
-    if key not in _DrIndex.cache:
+    # Cached on the env itself (not by id(env), which a later env can reuse once this one is
+    # gone) and per payload list, which decides the "pay" entries.
+    cache = env.__dict__.setdefault("_handoff_dr_index", {})
+    key = (cfg.payload, cfg.payload_masses)
+    if key not in cache:
         robot = env.scene["robot"]
         mj = env.sim.mj_model
         geom_local = robot.find_geoms(FOOT_GEOMS, preserve_order=True)[0]
@@ -170,18 +182,18 @@ def _index(env, cfg: DomainRandCfg) -> dict:
         bodies = robot.indexing.body_ids.long()
         base_local = robot.find_bodies((BASE_BODY,))[0][0]
         hand_local = robot.find_bodies(HAND_BODIES, preserve_order=True)[0]
-        pay = [(robot.find_bodies((b,))[0][0], kg) for _, b, kg in cfg.payload_masses] if cfg.payload else []
+        pay = [(name, robot.find_bodies((b,))[0][0]) for name, b, _ in cfg.payload_masses] if cfg.payload else []
         dev = env.device
-        _DrIndex.cache[key] = {
+        cache[key] = {
             "geoms": robot.indexing.geom_ids.long()[torch.tensor(geom_local, device=dev)],
             "ctrl": ctrl,
             "base": bodies[base_local], "hands": bodies[torch.tensor(hand_local, device=dev)],
-            "pay": [(bodies[i], kg) for i, kg in pay],
+            "pay": [(name, bodies[i]) for name, i in pay],
             "mass0": torch.tensor(mj.body_mass, dtype=torch.float32, device=dev),
             "kp0": torch.tensor(mj.actuator_gainprm[:, 0], dtype=torch.float32, device=dev)[ctrl],
             "force0": torch.tensor(mj.actuator_forcerange[:, 1], dtype=torch.float32, device=dev)[ctrl],
         }
-    return _DrIndex.cache[key]
+    return cache[key]
 
 
 def dr_params(env, cfg: DomainRandCfg = DomainRandCfg()) -> torch.Tensor:
@@ -193,10 +205,10 @@ def dr_params(env, cfg: DomainRandCfg = DomainRandCfg()) -> torch.Tensor:
     friction = model.geom_friction[:, ix["geoms"], 0].mean(-1, keepdim=True)
     strength = model.actuator_forcerange[:, ix["ctrl"], 1] / ix["force0"].clamp_min(1e-6)
     base = model.body_mass[:, ix["base"]] - ix["mass0"][ix["base"]]
-    pay = [model.body_mass[:, b] - ix["mass0"][b] for b, _ in ix["pay"]]
-    if cfg.payload:   # base perturbation excludes the payload carried by the base body
-        base = base - sum((p for (b, _), p in zip(ix["pay"], pay) if int(b) == int(ix["base"])),
-                          torch.zeros_like(base))
+    drawn = getattr(robot, "_handoff_payload", {})
+    pay = [drawn.get(name, torch.zeros(n, device=env.device)) for name, _ in ix["pay"]]
+    # base perturbation excludes the payload carried by the base body
+    base = base - sum((p for (_, b), p in zip(ix["pay"], pay) if int(b) == int(ix["base"])), torch.zeros_like(base))
     bias = robot.data.encoder_bias
     hands = data.xfrc_applied[:, ix["hands"], 0:3].reshape(n, -1)
     kp = model.actuator_gainprm[:, ix["ctrl"], 0] / ix["kp0"].clamp_min(1e-6)

@@ -1,12 +1,19 @@
 """The HANDOFF student task on mjlab (paper appendices A.4 and B.4).
 
-Built on mjlab's G1 flat velocity config (same scene, sim settings, sensors, reset and
-startup-randomisation events), with the velocity task's command, observations, actions,
-rewards and curriculum replaced by the student's:
+Built on mjlab's G1 flat velocity config (same scene, sim settings, sensors, reset and push
+events), with the velocity task's command, observations, actions, rewards, curriculum and
+domain randomisation replaced by the student's:
   * command `handoff`: the 10-D c = [vx, vy, wz, z, pL(3), pR(3)] sampled per the
     student contract's ranges, plus the gait clock and the per-env recovery flag (context);
   * actor observation: one 107-D frame term (contract terms and scales, contract joint
     order) with an 11-frame history, which mjlab flattens oldest-first = frame_major;
+  * critic observation: the current frame (true joint positions) | base lin vel 3 | root height 1 |
+    wrist positions 6 | domain-randomisation parameters 99 (`StudentTaskCfg.domain_rand`,
+    tasks/randomization.py: A.4's 95-D + actuation lag 1 + payload masses 3) | recovery flag 1
+    and fall delay 1 (runs with recovery-flagged envs only);
+  * domain randomisation (C.5, as the WBC teacher's): base mass, foot friction, PD gains, motor
+    strength, encoder bias (in the actor's joint positions; the action term subtracts it from
+    the targets), hand forces, per-env actuation delay (mjlab actuator delay buffers), payloads;
   * action: joint position targets in contract joint order, scale 0.25 effort/kp;
   * rewards: the B.4 task terms and the inherited TWIST2 regularisation: every B.1 regularisation
     term of the WBC teacher except joint_limit and self_collisions (`STUDENT_REWARD_WEIGHTS`);
@@ -38,6 +45,7 @@ from handoff_training.export import TEMPLATE
 from handoff_training.tasks.delayed_fall import (DelayedFall, DelayedFallActionCfg, FallenResetCfg,
                                                  delay_fraction, mask_rewards_during_delay)
 from handoff_training.tasks import wbc_env as W
+from handoff_training.tasks.randomization import DomainRandCfg, apply_domain_randomization, dr_params
 
 _CONTRACT = yaml.safe_load(TEMPLATE.read_text())
 JOINT_NAMES: tuple[str, ...] = tuple(_CONTRACT["joint_names"])
@@ -214,12 +222,15 @@ def wrist_body_ids(env) -> torch.Tensor:
     return _Index.bodies[key]
 
 
-def proprio(env) -> dict[str, torch.Tensor]:
-    """Unscaled contract terms from the env, joints in contract order."""
+def proprio(env, biased: bool = True) -> dict[str, torch.Tensor]:
+    """Unscaled contract terms from the env, joints in contract order. Joint positions as the
+    encoders read them (with the DR encoder bias, which the action term subtracts from the
+    targets, as on the robot) unless `biased=False` (the critic's true positions)."""
     robot = env.scene["robot"]
     ids = contract_joint_ids(env)
+    q = robot.data.joint_pos_biased if biased else robot.data.joint_pos
     return {
-        "joint_pos_rel": robot.data.joint_pos[:, ids] - robot.data.default_joint_pos[:, ids],
+        "joint_pos_rel": q[:, ids] - robot.data.default_joint_pos[:, ids],
         "joint_vel": robot.data.joint_vel[:, ids],
         "projected_gravity": robot.data.projected_gravity_b,
         "base_ang_vel": env.scene["robot/imu_ang_vel"].data,
@@ -227,9 +238,9 @@ def proprio(env) -> dict[str, torch.Tensor]:
     }
 
 
-def student_frame(env, command_name: str = "handoff") -> torch.Tensor:
-    """One 107-D frame in the contract's term order and scales."""
-    p = proprio(env)
+def student_frame(env, command_name: str = "handoff", biased: bool = True) -> torch.Tensor:
+    """One 107-D frame in the contract's term order and scales (`biased`: see `proprio`)."""
+    p = proprio(env, biased)
     cmd: HandoffCommand = env.command_manager.get_term(command_name)
     return torch.cat([p["joint_pos_rel"], 0.05 * p["joint_vel"], p["projected_gravity"], 0.25 * p["base_ang_vel"],
                       p["last_action"], cmd.command, cmd.gait_features()], dim=-1)
@@ -246,6 +257,12 @@ def critic_extras(env) -> torch.Tensor:
     """Privileged: base linear velocity, root height, wrist positions (pelvis frame)."""
     robot = env.scene["robot"]
     return torch.cat([robot.data.root_link_lin_vel_b, robot.data.root_link_pos_w[:, 2:3], wrist_pos_pelvis(env)], -1)
+
+
+def recovery_flag(env) -> torch.Tensor:
+    """Privileged [N, 1]: the per-env recovery flag (A.4's context). Flagged envs have no fall
+    termination, so their value differs also after the fall delay has run out."""
+    return _handoff(env).recover.float().unsqueeze(-1)
 
 
 # ----------------------------------------------------------------------------- rewards (B.4)
@@ -329,6 +346,9 @@ class StudentTaskCfg:
     fall_limit_angle_deg: float = 70.0
     motion_reference: bool = True          # play clips (term `motion`) for the WBC teacher
     motion: W.WbcTaskCfg = field(default_factory=W.WbcTaskCfg)   # which clips (clips / synth_kinds / cop_filter)
+    # C.5 domain randomisation + payload masses, critic-only (`dr_params`); enabled=False keeps
+    # the critic block (nominal values) so DR on/off runs share the critic shape.
+    domain_rand: DomainRandCfg = DomainRandCfg()
 
 
 def student_reward_terms(task: StudentTaskCfg) -> dict[str, RewardTermCfg]:
@@ -383,9 +403,14 @@ def student_env_cfg(num_envs: int = 4096, task: StudentTaskCfg | None = None) ->
     cfg.actions = {"joint_pos": DelayedFallActionCfg(entity_name="robot", actuator_names=JOINT_NAMES,
                                                      preserve_order=True, scale=G1_ACTION_SCALE,
                                                      use_default_offset=True)}
-    critic_terms = {"frame": ObservationTermCfg(func=student_frame), "extras": ObservationTermCfg(func=critic_extras)}
-    # Privileged remaining fall delay (the masked rewards depend on it), only where envs can be
-    # flagged: the critic of a run without recovery keeps its shape (resumable checkpoints).
+    # Critic: true joint positions (the bias is in dr_params), A.4's privileged terms, then DR.
+    critic_terms = {"frame": ObservationTermCfg(func=student_frame, params={"biased": False}),
+                    "extras": ObservationTermCfg(func=critic_extras),
+                    "dr_params": ObservationTermCfg(func=dr_params, params={"cfg": task.domain_rand})}
+    # Privileged recovery flag and remaining fall delay (the masked rewards depend on it), only
+    # where envs can be flagged: the critic of a run without recovery keeps its shape.
+    if task.command.rel_recover_envs > 0:
+        critic_terms["recover"] = ObservationTermCfg(func=recovery_flag)
     if task.command.fallen_reset.enabled and task.command.rel_recover_envs > 0:
         critic_terms["fall_delay"] = ObservationTermCfg(func=delay_fraction)
     cfg.observations = {
@@ -402,4 +427,7 @@ def student_env_cfg(num_envs: int = 4096, task: StudentTaskCfg | None = None) ->
     }
     cfg.curriculum = {}
     cfg.metrics = {}
+    # Replaces the velocity task's friction / encoder-bias / CoM events by ours (off: none), adds
+    # the payloads and, with a lag, mjlab's actuator delay buffers (targets reach the PD late).
+    apply_domain_randomization(cfg, task.domain_rand)
     return finalize_rewards(cfg)

@@ -11,8 +11,9 @@ Asymmetric actor-critic:
   actor obs   = 11 frames of it (frame_major, oldest first); the actor encodes all 11 with a 1-D
                 temporal conv into a 64-D latent and adds the current frame's 35 reference terms
                 (root terms + 29 ref joint angles) -> (512, 256, 128) ELU -> 29.
-  critic obs  = current frame | base lin vel 3 | ref root pose 7 (env frame) | ref key bodies 9x3
-                (body frame) | domain-randomisation parameters 99 (tasks/randomization.py).
+  critic obs  = current frame (true joint positions; the actor's are encoder-biased) | base lin vel 3 |
+                ref root pose 7 (env frame) | ref key bodies 9x3 (body frame) |
+                domain-randomisation parameters 99 (tasks/randomization.py).
 Rewards: the B.1 table (`WBC_REWARD_WEIGHTS`), plus the B.5 stability stack when
 `WbcTaskCfg.stability.enabled`.
 """
@@ -280,10 +281,14 @@ def reference_terms(ref: MotionReference) -> torch.Tensor:
     return torch.cat([v_h, z, _roll_pitch(q), w_b, ref.joint_pos], -1)
 
 
-def wbc_frame(env) -> torch.Tensor:
+def wbc_frame(env, biased: bool = True) -> torch.Tensor:
+    """Joint positions as the encoders read them (DR encoder bias included: mjlab's position
+    action subtracts the bias from the targets, so the actor must see it too); the critic's
+    frame uses the true positions (`biased=False`), the bias being in its dr_params."""
     robot = env.scene["robot"]
     d = robot.data
-    return torch.cat([d.joint_pos - d.default_joint_pos, 0.05 * d.joint_vel, _roll_pitch(d.root_link_quat_w),
+    q = d.joint_pos_biased if biased else d.joint_pos
+    return torch.cat([q - d.default_joint_pos, 0.05 * d.joint_vel, _roll_pitch(d.root_link_quat_w),
                       0.25 * env.scene["robot/imu_ang_vel"].data, env.action_manager.action,
                       reference_terms(_ref(env))], -1)
 
@@ -520,7 +525,7 @@ def wbc_env_cfg(num_envs: int = 4096, task: WbcTaskCfg = WbcTaskCfg()):
                                                flatten_history_dim=True)},
             concatenate_terms=True, enable_corruption=False),
         "critic": ObservationGroupCfg(
-            terms={"frame": ObservationTermCfg(func=wbc_frame),
+            terms={"frame": ObservationTermCfg(func=wbc_frame, params={"biased": False}),
                    "extras": ObservationTermCfg(func=wbc_critic_extras, params={"dr_cfg": task.domain_rand})},
             concatenate_terms=True, enable_corruption=False),
     }
@@ -619,7 +624,8 @@ def make_wbc_trainer(cfg, out, device: str = "cpu", resume: bool = False, task: 
 
             torch.manual_seed(cfg.seed)
             self.cfg, self.device, self.out = cfg, device, Path(out)
-            self.task = task or WbcTaskCfg(stability=StabilityCfg(enabled=bool(getattr(cfg, "stability", False))))
+            self.task = task or WbcTaskCfg(stability=StabilityCfg(enabled=bool(getattr(cfg, "stability", False))),
+                                           domain_rand=DomainRandCfg(enabled=bool(getattr(cfg, "domain_rand", True))))
             self.out.mkdir(parents=True, exist_ok=True)
             env_cfg = wbc_env_cfg(cfg.ppo.num_envs, self.task)
             env_cfg.seed = cfg.seed
