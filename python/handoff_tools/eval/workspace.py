@@ -321,7 +321,7 @@ def plot_workspace(rows: list[dict], hull_points: np.ndarray, report: dict, path
     axes[0].legend(fontsize=8, loc="upper right")
     name = report["policy"] + (" + IK" if str(report.get("adapter", "")).startswith("ik") else "")
     fig.suptitle(f"{name}: forward half x >= 0, feasible {100 * report['feasible_frac']:.1f}%, hull "
-                 f"{report['hull_vol_m3']:.3f} m³, robust WS {report['robust_ws_m3']:.3f} m³")
+                 f"{report['hull_vol_m3']:.3f} m³, robust WS {report['robust_ws_m3']:.2g} m³")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
