@@ -1,4 +1,5 @@
-"""Env-steps/s of a task on this machine: `bench_envs.py {mjlab-g1-flat|student} [--envs 16] [--steps 100]`.
+"""Env-steps/s of a task on this machine:
+`bench_envs.py {mjlab-g1-flat|student|teacher-wbc|teacher-loco|teacher-recovery|all} [--envs 16] [--steps 100]`.
 
 Steps the env with zero actions (policy cost excluded) after a warm-up, so the number is
 what the simulation + our managers (observations, rewards, commands, teachers) cost.
@@ -21,35 +22,51 @@ def make_cfg(task: str, num_envs: int):
     elif task == "student":
         from handoff_training.tasks.student_env import student_env_cfg
         cfg = student_env_cfg()
+    elif task == "teacher-wbc":
+        from handoff_training.tasks.wbc_env import wbc_env_cfg
+        cfg = wbc_env_cfg()
+    elif task == "teacher-loco":
+        from handoff_training.tasks.loco_env import loco_env_cfg
+        cfg = loco_env_cfg()
+    elif task == "teacher-recovery":
+        from handoff_training.tasks.recovery_env import recovery_env_cfg
+        cfg = recovery_env_cfg()
     else:
         raise SystemExit(f"unknown task {task}")
     cfg.scene.num_envs = num_envs
     return cfg
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser()
-    parser.add_argument("task")
-    parser.add_argument("--envs", type=int, default=16)
-    parser.add_argument("--steps", type=int, default=100)
-    parser.add_argument("--warmup", type=int, default=10)
-    args = parser.parse_args()
+TASKS = ("mjlab-g1-flat", "student", "teacher-wbc", "teacher-loco", "teacher-recovery")
+
+
+def bench(task: str, envs: int, steps: int, warmup: int) -> dict:
     import torch
     from mjlab.envs import ManagerBasedRlEnv
 
     torch.set_num_threads(1)
-    env = ManagerBasedRlEnv(cfg=make_cfg(args.task, args.envs), device="cpu")
+    env = ManagerBasedRlEnv(cfg=make_cfg(task, envs), device="cpu")
     env.reset()
-    act = torch.zeros(args.envs, env.action_manager.total_action_dim)
-    for _ in range(args.warmup):
+    act = torch.zeros(envs, env.action_manager.total_action_dim)
+    for _ in range(warmup):
         env.step(act)
     t0 = time.perf_counter()
-    for _ in range(args.steps):
+    for _ in range(steps):
         env.step(act)
     dt = time.perf_counter() - t0
-    result = {"task": args.task, "envs": args.envs, "steps": args.steps,
-              "env_steps_per_s": round(args.envs * args.steps / dt, 1)}
-    print(json.dumps(result))
+    env.close()
+    return {"task": task, "envs": envs, "steps": steps, "env_steps_per_s": round(envs * steps / dt, 1)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("task", choices=(*TASKS, "all"))
+    parser.add_argument("--envs", type=int, default=16)
+    parser.add_argument("--steps", type=int, default=100)
+    parser.add_argument("--warmup", type=int, default=10)
+    args = parser.parse_args()
+    for task in TASKS if args.task == "all" else (args.task,):
+        print(json.dumps(bench(task, args.envs, args.steps, args.warmup)), flush=True)
 
 
 if __name__ == "__main__":
