@@ -9,6 +9,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "array_args.hpp"
 #include "filter/cop_filter.hpp"
 
 namespace py = pybind11;
@@ -18,23 +19,10 @@ using handoff::CopFilterResult;
 using handoff::CopGate;
 
 namespace {
-using Arr = py::array_t<double, py::array::c_style | py::array::forcecast>;
-
-const double* checked(const Arr& a, py::ssize_t n, const char* what) {
-  if (a.size() != n) {
-    throw std::invalid_argument(std::string(what) + ": expected " + std::to_string(n) + " values, got " +
-                                std::to_string(a.size()));
-  }
-  return a.data();
-}
-
+using Arr = handoff::bindings::DoubleArray;
+using handoff::bindings::checked;
 template <size_t N>
-std::array<double, N> arr(const Arr& a, const char* what) {
-  const double* p = checked(a, N, what);
-  std::array<double, N> out{};
-  std::copy(p, p + N, out.begin());
-  return out;
-}
+std::array<double, N> arr(const Arr& a, const char* what) { return handoff::bindings::fixed<N>(a, what); }
 }  // namespace
 
 void bind_cop_filter(py::module_& m) {

@@ -10,6 +10,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "array_args.hpp"
 #include "sim_bridge/diff_ik_arms.hpp"
 #include "sim_bridge/episode_stepper.hpp"
 
@@ -19,15 +20,8 @@ using handoff::DiffIkArms;
 using handoff::DiffIkConfig;
 
 namespace {
-using Arr = py::array_t<double, py::array::c_style | py::array::forcecast>;
-
-const double* values(const Arr& a, py::ssize_t n, const char* what) {
-  if (a.size() != n) {
-    throw std::invalid_argument(std::string(what) + ": expected " + std::to_string(n) + " values, got " +
-                                std::to_string(a.size()));
-  }
-  return a.data();
-}
+using Arr = handoff::bindings::DoubleArray;
+using handoff::bindings::checked;
 
 py::array_t<double> to_array(const std::vector<double>& v) {
   return py::array_t<double>(static_cast<py::ssize_t>(v.size()), v.data());
@@ -96,8 +90,8 @@ void bind_diff_ik(py::module_& m) {
           for (py::ssize_t j = 0; j < n; ++j) Hm(i, j) = H.at(i, j);
           gv[i] = g.data()[i];
         }
-        std::copy(values(lb, n, "lb"), lb.data() + n, l.data());
-        std::copy(values(ub, n, "ub"), ub.data() + n, u.data());
+        std::copy(checked(lb, n, "lb"), lb.data() + n, l.data());
+        std::copy(checked(ub, n, "ub"), ub.data() + n, u.data());
         BoxQp qp;
         if (qp.solve(Hm, gv, l, u, x) != BoxQp::Status::kSolved) return py::none();
         return py::array_t<double>(n, x.data());
@@ -115,13 +109,13 @@ void bind_diff_ik(py::module_& m) {
           [](StandaloneDiffIk& s, const py::object& q) {
             if (q.is_none()) return s.ik->reset(nullptr);
             Arr a = py::cast<Arr>(q);
-            s.ik->reset(values(a, s.joints_count, "reset q"));
+            s.ik->reset(checked(a, s.joints_count, "reset q"));
           },
           py::arg("q_motor") = py::none())
       .def(
           "set_targets",
           [](StandaloneDiffIk& s, const Arr& left, const Arr& right) {
-            s.ik->set_targets(values(left, 3, "left target"), values(right, 3, "right target"));
+            s.ik->set_targets(checked(left, 3, "left target"), checked(right, 3, "right target"));
           },
           py::arg("left"), py::arg("right"))
       .def(
@@ -129,7 +123,7 @@ void bind_diff_ik(py::module_& m) {
           [](StandaloneDiffIk& s, const py::object& q) {
             if (q.is_none()) return to_array(s.ik->step(nullptr));
             Arr a = py::cast<Arr>(q);
-            return to_array(s.ik->step(values(a, s.joints_count, "step q")));
+            return to_array(s.ik->step(checked(a, s.joints_count, "step q")));
           },
           py::arg("q_motor") = py::none())
       .def("errors", [](const StandaloneDiffIk& s) { auto e = s.ik->errors(); return py::make_tuple(e[0], e[1]); })
