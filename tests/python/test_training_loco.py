@@ -33,7 +33,8 @@ def test_loco_b2_table():
 def test_recovery_teacher_smoke(tmp_path):
     from handoff_training.rl.teacher_runner import train_teacher
     from handoff_training.teachers.checkpoint_teacher import CheckpointTeacher, export_teacher, is_teacher_checkpoint
-    s = train_teacher("teacher-recovery", tmp_path, smoke=True, num_envs=4, iterations=1)
+    s = train_teacher("teacher-recovery", tmp_path, smoke=True, num_envs=4, iterations=1, domain_rand=False)
+    assert not s["domain_rand"]                     # --no-dr
     ckpt = Path(s["checkpoint"])
     assert is_teacher_checkpoint(ckpt) and s["amp_policy_replay"] > 0 and list(tmp_path.glob("events.out.*"))
     data = torch.load(ckpt, weights_only=False)
@@ -56,3 +57,63 @@ def test_loco_teacher_smoke(tmp_path):
     s = train_teacher("teacher-loco", tmp_path, smoke=True, num_envs=4, iterations=1)
     model, meta, _ = load_teacher_actor(s["checkpoint"])
     assert (meta["actor_obs_dim"], meta["num_actions"], meta["action_slice"]) == (86, 15, [0, 15])
+    assert s["domain_rand"]
+    # a run whose critic took another observation (before dr_params) cannot resume: a clear error
+    data = torch.load(s["checkpoint"], weights_only=False)
+    crit = data["critic_state_dict"]
+    for k, v in crit.items():
+        if v.ndim == 2 and v.shape[1] == 86 + 3 + 99:
+            crit[k] = v[:, :86 + 3]
+    torch.save(data, s["checkpoint"])
+    with pytest.raises(SystemExit, match="start a new run folder"):
+        train_teacher("teacher-loco", tmp_path, smoke=True, num_envs=4, iterations=1, resume=True)
+
+
+# ----------------------------------------------------------------------------- domain randomisation (C.5, A.2)
+
+DR_EVENTS = {"base_mass", "foot_friction", "pd_gains", "motor_strength", "encoder_bias", "hand_forces",
+             "actuation_delay"}
+
+
+@pytest.mark.parametrize("name", ["teacher-loco", "teacher-recovery"])
+def test_teacher_domain_randomization_is_critic_only(name):
+    from handoff_training.rl.teacher_runner import TEACHER_TASKS
+    from handoff_training.tasks.randomization import DomainRandCfg, dr_params
+    frame = {"teacher-loco": "loco_frame", "teacher-recovery": "recovery_frame"}[name]
+    cfg = TEACHER_TASKS[name].env_cfg(4, True)
+    actor, critic = cfg.observations["actor"].terms, cfg.observations["critic"].terms
+    # the actor's layout is the exported teachers' contract: one frame term, biased joint readings
+    assert list(actor) == ["frame"] and actor["frame"].func.__name__ == frame and not actor["frame"].params
+    assert critic["frame"].params == {"biased": False} and list(critic)[-1] == "dr_params"
+    assert critic["dr_params"].func is dr_params and critic["dr_params"].params["cfg"] == DomainRandCfg()
+    payloads = {f"payload_{p.name}" for p in DomainRandCfg().payload_masses}
+    assert DR_EVENTS | payloads <= set(cfg.events) and "base_com" not in cfg.events
+    off = TEACHER_TASKS[name].env_cfg(4, True, domain_rand=False)      # --no-dr
+    assert not (DR_EVENTS | {"base_com"}) & set(off.events) and payloads <= set(off.events)
+    assert off.observations["critic"].terms["dr_params"].params["cfg"] == DomainRandCfg(enabled=False)
+
+
+def test_teacher_envs_observation_sizes_with_dr():
+    from mjlab.envs import ManagerBasedRlEnv
+
+    from handoff_training.amp.discriminator import AmpCfg
+    from handoff_training.tasks import loco_env as L
+    from handoff_training.tasks import recovery_env as R
+    from handoff_training.tasks.student_env import contract_joint_ids
+    torch.manual_seed(0)
+    loco = ManagerBasedRlEnv(cfg=L.loco_env_cfg(L.LocoTaskCfg(num_envs=4)), device="cpu")
+    obs, _ = loco.reset()
+    assert obs["actor"].shape == (4, 86) and obs["critic"].shape == (4, 86 + 3 + 99)      # A.2 + lag + payloads
+    robot = loco.scene["robot"]
+    ids = contract_joint_ids(loco)
+    q = (robot.data.joint_pos - robot.data.default_joint_pos)[:, ids]
+    assert robot.data.encoder_bias.abs().max() > 0
+    # the actor's joints as the encoders read them, the critic's true
+    assert torch.allclose(obs["actor"][:, 9:38], q + robot.data.encoder_bias[:, ids], atol=1e-6)
+    assert torch.allclose(obs["critic"][:, 9:38], q, atol=1e-6)
+    assert (obs["critic"][:, -99:].std(0) > 0).any()
+    rec = ManagerBasedRlEnv(cfg=R.recovery_env_cfg(R.RecoveryTaskCfg(num_envs=4, motion_source="synthetic",
+                                                                     amp=AmpCfg(replay_size=1000, batch_size=64))),
+                            device="cpu")
+    obs, _ = rec.reset()
+    assert obs["actor"].shape == (4, 384) and obs["critic"].shape == (4, 384 + 3 + 39 + 78 + 1 + 99)

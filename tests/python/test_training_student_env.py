@@ -19,8 +19,8 @@ import torch  # noqa: E402
 
 from handoff_training.tasks import student_env as S  # noqa: E402
 from handoff_training.tasks import wbc_env as W  # noqa: E402
-from handoff_training.tasks.delayed_fall import (FallenResetCfg, delay_masked, mask_rewards_during_delay,  # noqa: E402
-                                                 unmasked_func)
+from handoff_training.tasks.delayed_fall import (FallenResetCfg, action_ignored, delay_masked,  # noqa: E402
+                                                 mask_rewards_during_delay, unmasked_func)
 from handoff_training.tasks.randomization import FOOT_GEOMS, DomainRandCfg, dr_params  # noqa: E402
 
 # B.4 as printed: the task block plus B.1's regularisation without joint_limit / self_collisions.
@@ -292,19 +292,23 @@ def test_recovery_flagged_envs_reset_into_delayed_falls():
     robot, term = env.scene["robot"], env.action_manager.get_term("joint_pos")
     action = torch.full((4, 29), 0.3)
     steps = max_delay + 20
-    for _ in range(steps):
+    for i in range(steps):
+        ignored = action_ignored(env)       # what the PPO update masks, read when the action is chosen
         _, rew, terminated, _, _ = env.step(action)
         ok = env.episode_length_buf > 0                  # not just reset
         limp = df.active & ok       # delay still running after this step's count-down: limp, reward masked
+        assert torch.equal(ignored & ok, limp)
         target = term.raw_action * term._scale + term._offset
         assert torch.allclose(term._processed_actions[~limp & ok], target[~limp & ok])
         if limp.any():              # targets = measured joints (one physics substep stale)
             q = robot.data.joint_pos[:, term._target_ids] + robot.data.encoder_bias[:, term._target_ids]
             assert (term._processed_actions[limp] - q[limp]).abs().max() < 0.1
             assert not torch.allclose(term._processed_actions[limp], target[limp], atol=1e-2)
-        assert (rew[limp] == 0).all() and (rew[~flagged & ok] != 0).all()
+        # an unflagged env that falls (the constant action) is reset and may be flagged then
+        same = env.episode_length_buf == i + 1           # still the episode `flagged` was read in
+        assert (rew[limp] == 0).all() and (rew[~flagged & same] != 0).all()
         assert not terminated[flagged].any()
-    assert not df.active.any()
+    assert not df.active[flagged].any()
     z = robot.data.root_link_pos_w[:, 2]
     assert (z[flagged] < 0.5).all() and (z[flagged] < z0[flagged] - 0.25).all()       # on the ground
     assert (env.episode_length_buf[flagged] == steps).all()                         # and not terminated
@@ -415,7 +419,7 @@ def test_domain_randomization_is_a_task_field_and_critic_only():
     assert list(critic) == ["frame", "extras", "dr_params", "recover", "fall_delay"]
     assert critic["dr_params"].func is dr_params and critic["dr_params"].params["cfg"] == DomainRandCfg()
     assert critic["frame"].params == {"biased": False}          # true joints for the critic, biased for the actor
-    payloads = {f"payload_{n}" for n, _, _ in DomainRandCfg().payload_masses}
+    payloads = {f"payload_{p.name}" for p in DomainRandCfg().payload_masses}
     dr_events = {"base_mass", "foot_friction", "pd_gains", "motor_strength", "encoder_bias", "hand_forces",
                  "actuation_delay"}
     assert dr_events | payloads <= set(cfg.events) and "base_com" not in cfg.events
@@ -445,8 +449,8 @@ def test_dr_params_in_the_critic_differ_across_envs_when_on():
     assert within(block[:, DR["kp"]], dr.kp_scale) and within(block[:, DR["base"]], dr.base_mass_add_kg)
     assert within(block[:, DR["hands"]], dr.hand_force_n)
     assert torch.allclose(block[:, DR["bias"]], robot.data.encoder_bias)
-    for i, (_, _, kg) in enumerate(dr.payload_masses):
-        assert within(block[:, 96 + i], (kg * 0.9, kg * 1.1))
+    for i, p in enumerate(dr.payload_masses):
+        assert within(block[:, 96 + i], (p.mass * 0.9, p.mass * 1.1))
     # the drawn lag is the one mjlab's actuator delay buffers apply, and it holds over the episode
     lags = block[:, DR["lag"]].squeeze(-1) * dr.delay_max_lag
     for _ in range(3):
@@ -475,7 +479,7 @@ def test_dr_params_are_nominal_when_off():
     feet = robot.indexing.geom_ids[robot.find_geoms(FOOT_GEOMS)[0]].cpu().numpy()
     nominal = torch.cat([torch.tensor([float(mj.geom_friction[feet, 0].mean())]), torch.ones(29),
                          torch.zeros(1 + 29 + 6), torch.ones(29), torch.zeros(1),
-                         torch.tensor([kg for _, _, kg in dr.payload_masses])])     # payloads at the YAML masses
+                         torch.tensor([p.mass for p in dr.payload_masses])])     # payloads at the YAML masses
     assert torch.allclose(block[0], nominal, atol=1e-5)
     assert all(act._delay_buffer is None for act in robot.actuators)
     assert torch.equal(robot.data.encoder_bias, torch.zeros_like(robot.data.encoder_bias))

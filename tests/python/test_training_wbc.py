@@ -72,7 +72,7 @@ def test_domain_randomization_ranges_pinned_to_config():
     assert ev["encoder_bias"].params["bias_range"] == cfg.encoder_bias_rad
     assert ev["hand_forces"].params["force_range"] == cfg.hand_force_n and ev["hand_forces"].mode == "reset"
     assert ev["actuation_delay"].params["max_lag"] == cfg.delay_max_lag and ev["actuation_delay"].mode == "reset"
-    masses = {n: kg for n, _, kg in cfg.payload_masses}
+    masses = {p.name: p.mass for p in cfg.payload_masses}
     assert masses == {"compute_stack": 1.6, "left_gripper": 0.35, "right_gripper": 0.35}   # robot YAML
     for name, kg in masses.items():
         assert ev[f"payload_{name}"].params["mass_range"] == pytest.approx((kg * 0.9, kg * 1.1))

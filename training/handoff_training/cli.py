@@ -30,8 +30,9 @@ def add_parsers(sub) -> None:
     train.add_argument("--device", default=None, help="cpu or cuda:0 (default: cuda if available)")
     train.add_argument("--stability", action="store_true", help="add the B.5 stability reward stack (student, teacher-wbc)")
     train.add_argument("--no-dr", dest="no_dr", action="store_true",
-                       help="no domain randomisation (student incl. ablation rows, teacher-wbc); the critic "
-                            "keeps its dr_params block at nominal values")
+                       help="no domain randomisation (every task: student incl. ablation rows, teacher-wbc, "
+                            "teacher-loco, teacher-recovery); the critic keeps its dr_params block at nominal "
+                            "values")
     train.set_defaults(func=cmd_train)
     export = sub.add_parser("export", help="export a trained student to ONNX with its runtime contract")
     export.add_argument("checkpoint", metavar="RUN_OR_CHECKPOINT")
@@ -52,7 +53,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         device = _select_device(args)
         summary = train_teacher(args.task, args.out, smoke=args.smoke, num_envs=args.num_envs,
                                 iterations=args.iterations, save_interval=args.save_interval, device=device,
-                                resume=args.resume)
+                                resume=args.resume, domain_rand=not args.no_dr)
         print(json.dumps(summary))
         return 0
     if args.task in ABLATIONS:     # a Table 1a row: the student with that row's distillation / env

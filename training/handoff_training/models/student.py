@@ -59,9 +59,13 @@ class RunningNormalizer(nn.Module):
 
     @torch.no_grad()
     def update(self, x: torch.Tensor) -> None:
+        from handoff_training.rl import distributed
         x = x.reshape(-1, x.shape[-1])
-        n = x.shape[0]
-        batch_mean, batch_var = x.mean(0), x.var(0, unbiased=False)
+        if distributed.active():    # data-parallel ranks pool their batches: equal statistics
+            n, batch_mean, batch_var = distributed.pooled_moments(x)
+        else:
+            n = x.shape[0]
+            batch_mean, batch_var = x.mean(0), x.var(0, unbiased=False)
         total = self.count + n
         delta = batch_mean - self.mean
         self.mean += delta * n / total

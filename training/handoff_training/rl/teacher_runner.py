@@ -25,16 +25,22 @@ from handoff_training.rl.config import PpoCfg
 @dataclass(frozen=True)
 class TeacherTask:
     name: str
-    env_cfg: Callable[[int, bool], object]      # (num_envs, smoke) -> ManagerBasedRlEnvCfg
+    env_cfg: Callable[..., object]              # (num_envs, smoke, domain_rand=True) -> ManagerBasedRlEnvCfg
     meta: Callable[[], dict]                    # obs layout etc. stored in checkpoints
     algorithm: str = "PPO"
     max_iterations: int = 20_000
 
 
-def _recovery_cfg(num_envs: int, smoke: bool):
+def _domain_rand(on: bool):
+    """C.5 randomisation on, or off with the critic's dr_params block kept at nominal values."""
+    from handoff_training.tasks.randomization import DomainRandCfg
+    return DomainRandCfg(enabled=bool(on))
+
+
+def _recovery_cfg(num_envs: int, smoke: bool, domain_rand: bool = True):
     from handoff_training.amp.discriminator import AmpCfg
     from handoff_training.tasks.recovery_env import RecoveryTaskCfg, recovery_env_cfg
-    task = RecoveryTaskCfg(num_envs=num_envs)
+    task = RecoveryTaskCfg(num_envs=num_envs, domain_rand=_domain_rand(domain_rand))
     if smoke:   # 100k x 195 x 4 floats is ~300 MB: keep the smoke run small
         task = replace(task, amp=AmpCfg(replay_size=20_000, batch_size=512))
     return recovery_env_cfg(task)
@@ -45,9 +51,9 @@ def _recovery_meta() -> dict:
     return {"obs": "recovery_frame", "frame_dim": FRAME_DIM, "history_length": HISTORY, "action_slice": [0, 29]}
 
 
-def _loco_cfg(num_envs: int, smoke: bool):
+def _loco_cfg(num_envs: int, smoke: bool, domain_rand: bool = True):
     from handoff_training.tasks.loco_env import LocoTaskCfg, loco_env_cfg
-    return loco_env_cfg(LocoTaskCfg(num_envs=num_envs))
+    return loco_env_cfg(LocoTaskCfg(num_envs=num_envs, domain_rand=_domain_rand(domain_rand)))
 
 
 def _loco_meta() -> dict:
@@ -65,7 +71,8 @@ SMOKE_TEACHER = dict(num_envs=16, num_steps_per_env=8, num_mini_batches=2, num_l
 TEACHER_HIDDEN = (512, 256, 128)
 
 
-def runner_cfg(task: TeacherTask, ppo: PpoCfg, iterations: int, save_interval: int, seed: int = 42) -> dict:
+def runner_cfg_object(task: TeacherTask, ppo: PpoCfg, iterations: int, save_interval: int, seed: int = 42):
+    """The teacher's rsl-rl runner config (mjlab's dataclass, as registered mjlab tasks carry it)."""
     from mjlab.rl import RslRlModelCfg, RslRlOnPolicyRunnerCfg, RslRlPpoAlgorithmCfg
 
     algo = RslRlPpoAlgorithmCfg(
@@ -82,33 +89,65 @@ def runner_cfg(task: TeacherTask, ppo: PpoCfg, iterations: int, save_interval: i
                                               "std_type": "scalar"}),
         critic=RslRlModelCfg(hidden_dims=TEACHER_HIDDEN, activation="elu", obs_normalization=True),
         algorithm=algo)
-    d = asdict(cfg)
-    d["algorithm"]["rnd_cfg"] = None
-    d["algorithm"]["symmetry_cfg"] = None
-    d["multi_gpu"] = None
-    return d
+    return cfg
 
 
-def _runner_class():
+def runner_cfg(task: TeacherTask, ppo: PpoCfg, iterations: int, save_interval: int, seed: int = 42) -> dict:
+    return asdict(runner_cfg_object(task, ppo, iterations, save_interval, seed))
+
+
+def teacher_meta(task_name: str, env) -> dict:
+    """The `handoff_teacher` block a checkpoint carries (checkpoint_teacher.py loads from it)."""
+    from handoff_training.tasks.student_env import JOINT_NAMES
+    return {"task": task_name, "actor_obs_dim": int(env.get_observations()["actor"].shape[1]),
+            "num_actions": int(env.num_actions), "hidden_dims": list(TEACHER_HIDDEN),
+            "activation": "elu", "obs_normalization": True, "joint_names": list(JOINT_NAMES),
+            **TEACHER_TASKS[task_name].meta()}
+
+
+def _runner_class(task_name: str | None = None):
+    """rsl-rl's runner through mjlab's, saving the teacher block into every checkpoint. With
+    `task_name` the block is filled at construction (how mjlab's own train script builds it)."""
     from mjlab.rl.runner import MjlabOnPolicyRunner
 
     class TeacherRunner(MjlabOnPolicyRunner):
         handoff_meta: dict = {}
 
+        def __init__(self, env, train_cfg: dict, log_dir: str | None = None, device: str = "cpu", **kwargs):
+            # Optional rsl-rl blocks our teachers do not use (mjlab's dataclass has no field for them).
+            train_cfg["algorithm"].setdefault("rnd_cfg", None)
+            train_cfg["algorithm"].setdefault("symmetry_cfg", None)
+            train_cfg.setdefault("multi_gpu", None)
+            super().__init__(env, train_cfg, log_dir, device)
+            if task_name is not None:
+                self.handoff_meta = teacher_meta(task_name, env)
+
         def save(self, path: str, infos=None) -> None:
             super().save(path, {**(infos or {}), "handoff_teacher": self.handoff_meta})
 
+    TeacherRunner.__name__ = TeacherRunner.__qualname__ = "TeacherRunner"
     return TeacherRunner
+
+
+def _check_teacher_critic(ckpt: Path, runner) -> None:
+    """A clear error instead of a size mismatch when the critic observation changed since the
+    checkpoint (teacher runs from before the critic got its 99-D dr_params block)."""
+    saved = torch.load(str(ckpt), map_location="cpu", weights_only=False).get("critic_state_dict", {})
+    own = getattr(runner.alg, "_raw_critic", runner.alg.critic).state_dict()
+    bad = [k for k, v in saved.items() if k in own and v.shape != own[k].shape]
+    if bad:
+        raise SystemExit(f"{ckpt}: its critic was built for another observation size than this env's "
+                         f"(e.g. before the dr_params block; {bad[0]}: {tuple(saved[bad[0]].shape)} vs "
+                         f"{tuple(own[bad[0]].shape)}): start a new run folder")
 
 
 def train_teacher(task_name: str, out: str | Path, smoke: bool = False, num_envs: int | None = None,
                   iterations: int | None = None, save_interval: int | None = None, device: str = "cpu",
-                  resume: bool = False, seed: int = 42) -> dict:
+                  resume: bool = False, seed: int = 42, domain_rand: bool = True) -> dict:
+    """`domain_rand` False (`--no-dr`): no C.5 randomisation; the critic keeps its dr_params block."""
     os.environ.setdefault("WANDB_MODE", "disabled")
     from mjlab.envs import ManagerBasedRlEnv
     from mjlab.rl import RslRlVecEnvWrapper
-
-    from handoff_training.tasks.student_env import JOINT_NAMES
 
     task = TEACHER_TASKS[task_name]
     ppo, iters, save_every = PpoCfg(), task.max_iterations, 50
@@ -124,25 +163,22 @@ def train_teacher(task_name: str, out: str | Path, smoke: bool = False, num_envs
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(seed)
-    env_cfg = task.env_cfg(ppo.num_envs, smoke)
+    env_cfg = task.env_cfg(ppo.num_envs, smoke, domain_rand=domain_rand)
     env_cfg.seed = seed
     env = RslRlVecEnvWrapper(ManagerBasedRlEnv(cfg=env_cfg, device=device))
     cfg = runner_cfg(task, ppo, iters, save_every, seed)
-    runner = _runner_class()(env, cfg, str(out), device)
-    runner.handoff_meta = {"task": task_name, "actor_obs_dim": int(env.get_observations()["actor"].shape[1]),
-                           "num_actions": int(env.num_actions), "hidden_dims": list(TEACHER_HIDDEN),
-                           "activation": "elu", "obs_normalization": True, "joint_names": list(JOINT_NAMES),
-                           **task.meta()}
+    runner = _runner_class(task_name)(env, cfg, str(out), device)
     if resume:
         ckpts = sorted(out.glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[-1]))
         if ckpts:
+            _check_teacher_critic(ckpts[-1], runner)
             runner.load(str(ckpts[-1]))
             print(f"[train] resumed from {ckpts[-1]}", flush=True)
     t0 = time.perf_counter()
     runner.learn(iters)
     wall = time.perf_counter() - t0
     steps = iters * ppo.num_steps_per_env * env.num_envs
-    summary = {"task": task_name, "iterations": iters, "num_envs": env.num_envs,
+    summary = {"task": task_name, "iterations": iters, "num_envs": env.num_envs, "domain_rand": bool(domain_rand),
                "env_steps_per_s_incl_learning": steps / wall, "wall_s": wall,
                "checkpoint": str(sorted(out.glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[-1]))[-1])}
     amp = getattr(env.unwrapped, "amp", None)

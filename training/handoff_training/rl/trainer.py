@@ -3,7 +3,9 @@
 rsl-rl's PPO stores no teacher outputs or routing context, so this loop keeps rsl-rl's
 algorithm (clipped surrogate, clipped value loss, entropy, adaptive-KL learning rate,
 GAE with time-out bootstrapping, per-step normaliser updates) and adds the distillation
-objective (handoff_training.distill) to every mini-batch loss.
+objective (handoff_training.distill) to every mini-batch loss. Samples taken while an env's fall
+delay ignores the action (limp) are left out of the advantage normalisation, the surrogate and
+the entropy bonus (rl/masking.py); they stay in the value loss and the distillation terms.
 """
 from __future__ import annotations
 
@@ -17,10 +19,13 @@ import torch
 
 from handoff_training.distill.loss import DistillationLoss, handoff_distillation_cfg, walker_distillation_cfg
 from handoff_training.models.student import Critic, StudentActor, StudentCfg
+from handoff_training.rl import distributed
 from handoff_training.rl.config import TrainCfg
+from handoff_training.rl.masking import clipped_surrogate, masked_entropy, normalize_advantages
+from handoff_training.tasks.delayed_fall import action_ignored
 
 
-def _make_env(cfg: TrainCfg, device: str, task=None):
+def _make_env(cfg: TrainCfg, device: str, task=None, rank: int = 0):
     os.environ.setdefault("WANDB_MODE", "disabled")
     from mjlab.envs import ManagerBasedRlEnv
     from mjlab.rl import RslRlVecEnvWrapper
@@ -37,7 +42,7 @@ def _make_env(cfg: TrainCfg, device: str, task=None):
         from handoff_training.rewards.stability import add_stability_rewards
         add_stability_rewards(env_cfg)
     finalize_rewards(env_cfg)      # terms added above get the fall-delay mask too
-    env_cfg.seed = cfg.seed
+    env_cfg.seed = cfg.seed + rank      # data-parallel ranks step different episodes
     return RslRlVecEnvWrapper(ManagerBasedRlEnv(cfg=env_cfg, device=device))
 
 
@@ -81,7 +86,9 @@ class Trainer:
         from handoff_training.tasks.student_env import JOINT_NAMES, proprio
         from handoff_training.teachers.onnx_teacher import OnnxTeacher, OnnxTeacherCfg
 
-        torch.manual_seed(cfg.seed)
+        # One process per GPU under a launcher (torchrun / torchrunx): see rl/distributed.py.
+        self.dist, device = distributed.init_from_env(device)
+        torch.manual_seed(cfg.seed + self.dist.rank)
         self.cfg, self.device, self.out = cfg, device, Path(out)
         self.out.mkdir(parents=True, exist_ok=True)
         from handoff_training.teachers.checkpoint_teacher import CheckpointTeacher, loco_recovery_distillation_cfg
@@ -92,7 +99,7 @@ class Trainer:
             dcfg = {"walker": walker_distillation_cfg, "handoff": handoff_distillation_cfg,
                     "loco-recovery": loco_recovery_distillation_cfg}[cfg.distill](cfg.kl_anneal_updates)
         wbc_ckpt = cfg.wbc_teacher or (teacher_checkpoints or {}).get("wbc")
-        self.env = _make_env(cfg, device, _student_task(dcfg, wbc_ckpt, cfg.domain_rand))
+        self.env = _make_env(cfg, device, _student_task(dcfg, wbc_ckpt, cfg.domain_rand), self.dist.rank)
         self.proprio = proprio
         base = self.env.unwrapped
         obs = self.env.get_observations()
@@ -125,12 +132,17 @@ class Trainer:
         self.iteration = 0
         if resume:
             self._resume()
-        self.writer = SummaryWriter(str(self.out / "tb"))
-        (self.out / "train_cfg.json").write_text(json.dumps(asdict(cfg), indent=1))
+        distributed.broadcast_parameters(self.actor, self.critic)   # every rank starts from rank 0's
+        # rank 0 alone writes curves, checkpoints and progress
+        self.writer = SummaryWriter(str(self.out / "tb")) if self.dist.main else None
+        if self.dist.main:
+            (self.out / "train_cfg.json").write_text(json.dumps(asdict(cfg), indent=1))
 
     # -------------------------------------------------------------- checkpoints
     def save(self) -> Path:
         path = self.out / f"model_{self.iteration}.pt"
+        if not self.dist.main:
+            return path
         torch.save({"actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
                     "optimizer": self.opt.state_dict(), "iter": self.iteration, "lr": self.lr,
                     "student_cfg": asdict(self.actor.cfg), "train_cfg": asdict(self.cfg)}, path)
@@ -165,7 +177,7 @@ class Trainer:
     def rollout(self, obs):
         T, ppo = self.cfg.ppo.num_steps_per_env, self.cfg.ppo
         buf: dict[str, list] = {k: [] for k in ("a_obs", "c_obs", "act", "logp", "val", "mu", "rew", "done",
-                                                "cmd", "rec")}
+                                                "cmd", "rec", "limp")}
         teach: dict[str, list] = {k: [] for k in self.teachers}
         t_std = {}
         self._vel_err: dict[str, float] = {}   # per-step mean command-tracking errors over the rollout
@@ -180,6 +192,7 @@ class Trainer:
                 act = dist.sample()
                 val = self.critic(c_obs)
                 cmd, rec = self._context()
+                limp = action_ignored(self.env.unwrapped).to(self.device)   # this action will be ignored
                 for name, (m, s) in self._teacher_outputs().items():
                     teach[name].append(m)
                     t_std[name] = s
@@ -198,7 +211,7 @@ class Trainer:
                 if k in metrics:
                     self._vel_err[k] = self._vel_err.get(k, 0.0) + float(metrics[k].mean()) / T
             for k, v in zip(buf, (a_obs, c_obs, act, dist.log_prob(act).sum(-1), val, mu, rew, done.float(),
-                                  cmd, rec)):
+                                  cmd, rec, limp)):
                 buf[k].append(v)
         with torch.no_grad():
             last_val = self.critic(obs["critic"].to(self.device))
@@ -215,7 +228,7 @@ class Trainer:
             gae = delta + not_done * ppo.gamma * ppo.lam * gae
             adv[t] = gae
         data["ret"] = adv + data["val"]
-        data["adv"] = (adv - adv.mean()) / (adv.std() + 1e-8)
+        data["adv"] = normalize_advantages(adv, ~data["limp"])      # limp samples: 0, not in the stats
         return obs, data
 
     def _track_episodes(self, rew, done, extras) -> None:
@@ -251,11 +264,14 @@ class Trainer:
                 std = self.actor.std.expand_as(mu)
                 dist = torch.distributions.Normal(mu, std)
                 logp = dist.log_prob(flat["act"][idx]).sum(-1)
-                entropy = dist.entropy().sum(-1).mean()
+                active = ~flat["limp"][idx]          # the env acted on these samples' actions
+                entropy = masked_entropy(dist.entropy().sum(-1), active)
                 with torch.no_grad():   # adaptive LR on KL(old || new), as rsl-rl
                     old_std = self._rollout_std   # the shared std the rollout sampled with
                     kl = (torch.log(std / old_std) + (old_std.square() + (flat["mu"][idx] - mu).square())
                           / (2 * std.square()) - 0.5).sum(-1).mean()
+                    if distributed.active():   # the same learning rate on every rank
+                        kl = torch.tensor(distributed.mean_scalar(float(kl)))
                     if ppo.schedule == "adaptive":
                         if kl > ppo.desired_kl * 2:
                             self.lr = max(1e-5, self.lr / 1.5)
@@ -263,9 +279,8 @@ class Trainer:
                             self.lr = min(1e-2, self.lr * 1.5)
                         for g in self.opt.param_groups:
                             g["lr"] = self.lr
-                ratio = torch.exp(logp - flat["logp"][idx])
-                adv = flat["adv"][idx]
-                surrogate = torch.max(-adv * ratio, -adv * ratio.clamp(1 - ppo.clip_param, 1 + ppo.clip_param)).mean()
+                surrogate = clipped_surrogate(logp, flat["logp"][idx], flat["adv"][idx], active, ppo.clip_param)
+                # value loss over every sample: limp states are real states with learnable returns
                 value = self.critic(flat["c_obs"][idx])
                 ret, old_v = flat["ret"][idx], flat["val"][idx]
                 if ppo.use_clipped_value_loss:
@@ -279,12 +294,14 @@ class Trainer:
                 loss = surrogate + ppo.value_loss_coef * value_loss - ppo.entropy_coef * entropy + distill
                 self.opt.zero_grad()
                 loss.backward()
+                distributed.average_gradients(self.actor, self.critic)
                 torch.nn.utils.clip_grad_norm_(self.actor.parameters(), ppo.max_grad_norm)
                 torch.nn.utils.clip_grad_norm_(self.critic.parameters(), ppo.max_grad_norm)
                 self.opt.step()
                 self.kl_trace.append((float(kl), self.lr))
                 logs = {"surrogate": surrogate.item(), "value": value_loss.item(), "entropy": entropy.item(),
-                        "distill": distill.item(), "approx_kl": float(kl), **dlogs}
+                        "distill": distill.item(), "approx_kl": float(kl),
+                        "limp_fraction": float((~active).float().mean()), **dlogs}
                 for j, e in enumerate(self.distill.cfg.experts):
                     logs[f"gate_{e}"] = float(gate[:, j].detach().mean())
                 for k, v in logs.items():
@@ -324,17 +341,20 @@ class Trainer:
             logs["env_steps_per_s"] = steps_per_iter / (t1 - t0)
             logs["collect_s"], logs["learn_s"] = t1 - t0, t2 - t1
             for k, v in {**logs, **{f"env/{k}": v for k, v in getattr(self, "_env_log", {}).items()}}.items():
-                self.writer.add_scalar(k, v, self.iteration)
+                if self.writer is not None:
+                    self.writer.add_scalar(k, v, self.iteration)
             elapsed = time.perf_counter() - t_start
             eta = elapsed / done_iters * (end - self.iteration)
-            print(f"[train] it {self.iteration}/{end}  {logs['env_steps_per_s']:.0f} env-steps/s "
-                  f"(collect {t1 - t0:.1f}s learn {t2 - t1:.1f}s)  reward/step {logs['reward_per_step']:.3f}  "
-                  f"kl_body {logs.get('kl_body', float('nan')):.3f}  vel_err {logs.get('error_vel_xy', float('nan')):.3f}  "
-                  f"lr {self.lr:.2e}  "
-                  f"elapsed {elapsed:.0f}s ETA {eta:.0f}s", flush=True)
+            if self.dist.main:
+                print(f"[train] it {self.iteration}/{end}  {logs['env_steps_per_s']:.0f} env-steps/s "
+                      f"(collect {t1 - t0:.1f}s learn {t2 - t1:.1f}s)  reward/step {logs['reward_per_step']:.3f}  "
+                      f"kl_body {logs.get('kl_body', float('nan')):.3f}  vel_err {logs.get('error_vel_xy', float('nan')):.3f}  "
+                      f"lr {self.lr:.2e}  "
+                      f"elapsed {elapsed:.0f}s ETA {eta:.0f}s", flush=True)
             if self.iteration % self.cfg.save_interval == 0 or self.iteration == end:
                 self.save()
             summary = logs
-        self.writer.flush()
-        (self.out / "summary.json").write_text(json.dumps({"iteration": self.iteration, **summary}, indent=1))
+        if self.dist.main:
+            self.writer.flush()
+            (self.out / "summary.json").write_text(json.dumps({"iteration": self.iteration, **summary}, indent=1))
         return summary

@@ -7,7 +7,8 @@ At the reset of a delayed env: draw d ~ U{1..max_delay} policy steps and kick th
 +- push). For those d steps the policy's action is ignored and the robot is limp (joint targets
 track the measured joint positions, i.e. damping only), so it falls and settles into a random
 fallen state; then the policy takes over. `delay_active(env)` tells rewards (and the AMP replay)
-which envs are still in that phase.
+which envs are still in that phase; `action_ignored(env)`, read when an action is chosen, which
+envs will not act on it (their PPO samples carry no policy-gradient signal, rl/masking.py).
 
 The per-env state lives on the env as `env.delayed_fall` (one `DelayedFall`), so whoever decides
 which envs fall (the recovery task's reset event, the student's command term) and the action term
@@ -89,6 +90,17 @@ class DelayedFall:
 def delay_active(env) -> torch.Tensor:
     df = getattr(env, "delayed_fall", None)
     return df.active if df is not None else torch.zeros(env.num_envs, dtype=torch.bool, device=env.device)
+
+
+def action_ignored(env) -> torch.Tensor:
+    """[N] bool, read before env.step(action): the envs whose `action` this step will ignore (limp).
+    The action term counts the delay down in process_actions, before apply_actions (and the
+    delay-masked rewards) read it, so an action is ignored iff delay_left >= 2 when it is chosen:
+    the step on which delay_left goes 1 -> 0 already applies the policy's targets and pays rewards."""
+    df = getattr(env, "delayed_fall", None)
+    if df is None:
+        return torch.zeros(env.num_envs, dtype=torch.bool, device=env.device)
+    return df.delay_left > 1
 
 
 def delay_fraction(env) -> torch.Tensor:

@@ -9,7 +9,12 @@ Built on mjlab's G1 flat velocity config, with:
     per arm joint, a sinusoid with random amplitude (<= `arm_amplitude` rad), frequency and phase,
     redrawn at every reset (`ArmMotionSource` is the hook for clip-based samples);
   * actor: one 86-D frame [projected gravity 3, base ang vel 3, twist 3, joint pos rel 29,
-    joint vel 29, last action 15, gait phase 4]; critic: the frame + base lin vel 3;
+    joint vel 29, last action 15, gait phase 4], joint positions as the encoders read them (DR
+    encoder bias included, as in the student env the teacher is queried from); critic: the frame
+    (true joint positions) + base lin vel 3 + domain-randomisation parameters 99 (A.2's 95-D block +
+    lag 1 + payloads 3, tasks/randomization.py) = 188;
+  * domain randomisation (C.5, as the WBC teacher and student: `LocoTaskCfg.domain_rand`, off with
+    `--no-dr`; the critic keeps its dr_params block at nominal values then);
   * rewards: the B.2 table (pose weight ramps -0.15 -> -0.5 with the same curriculum clock).
 """
 from __future__ import annotations
@@ -30,6 +35,7 @@ from mjlab.tasks.velocity import mdp as vel_mdp
 from mjlab.tasks.velocity.mdp import UniformVelocityCommandCfg
 from mjlab.tasks.velocity.mdp.velocity_command import UniformVelocityCommand
 
+from handoff_training.tasks.randomization import DomainRandCfg, apply_domain_randomization, dr_params
 from handoff_training.tasks.student_env import _CONTRACT, JOINT_NAMES, contract_joint_ids
 
 BODY_DOF = 15
@@ -46,6 +52,8 @@ class LocoTaskCfg:
     arm_freq_hz: tuple[float, float] = (0.2, 1.2)
     pose_weight: tuple[float, float] = (-0.15, -0.5)
     stance_ratio: float = 0.6
+    # C.5 randomisation + payloads; A.2 lists the DR parameters among the critic's extras
+    domain_rand: DomainRandCfg = DomainRandCfg()
 
 
 # ----------------------------------------------------------------------------- command + gait clock
@@ -162,13 +170,21 @@ class BodySliceAction(JointPositionAction):
 
 # ----------------------------------------------------------------------------- observations
 
-def loco_frame(env) -> torch.Tensor:
+def loco_frame(env, biased: bool = True) -> torch.Tensor:
+    """Joint positions as the encoders read them (mjlab's position action subtracts the DR bias
+    from the targets, and distillation feeds the student env's biased readings); `biased=False`:
+    the true positions, for the critic (the bias is in its dr_params)."""
     robot = env.scene["robot"]
     ids = contract_joint_ids(env)
     cmd: LocoCommand = env.command_manager.get_term("twist")
+    q = robot.data.joint_pos_biased if biased else robot.data.joint_pos
     return torch.cat([robot.data.projected_gravity_b, env.scene["robot/imu_ang_vel"].data, cmd.command,
-                      robot.data.joint_pos[:, ids] - robot.data.default_joint_pos[:, ids],
+                      q[:, ids] - robot.data.default_joint_pos[:, ids],
                       robot.data.joint_vel[:, ids], env.action_manager.action, cmd.gait_features()], -1)
+
+
+def base_lin_vel(env) -> torch.Tensor:
+    return env.scene["robot"].data.root_link_lin_vel_b
 
 
 def loco_frame_from_proprio(p: dict[str, torch.Tensor], twist: torch.Tensor, gait: torch.Tensor) -> torch.Tensor:
@@ -279,8 +295,9 @@ def loco_env_cfg(task: LocoTaskCfg = LocoTaskCfg()) -> ManagerBasedRlEnvCfg:
         "actor": ObservationGroupCfg(terms={"frame": ObservationTermCfg(func=loco_frame)},
                                      concatenate_terms=True, enable_corruption=False),
         "critic": ObservationGroupCfg(terms={
-            "frame": ObservationTermCfg(func=loco_frame),
-            "base_lin_vel": ObservationTermCfg(func=lambda env: env.scene["robot"].data.root_link_lin_vel_b)},
+            "frame": ObservationTermCfg(func=loco_frame, params={"biased": False}),
+            "base_lin_vel": ObservationTermCfg(func=base_lin_vel),
+            "dr_params": ObservationTermCfg(func=dr_params, params={"cfg": task.domain_rand})},
             concatenate_terms=True, enable_corruption=False),
     }
     r, w = cfg.rewards, B2_WEIGHTS
@@ -316,4 +333,7 @@ def loco_env_cfg(task: LocoTaskCfg = LocoTaskCfg()) -> ManagerBasedRlEnvCfg:
         "term_name": "pose", "start": task.pose_weight[0], "end": task.pose_weight[1],
         "num_steps": task.arm_ramp_steps})}
     cfg.metrics = {}
+    # Replaces the velocity task's friction / encoder-bias / CoM events by ours (off: none), adds
+    # the payloads and, with a lag, mjlab's actuator delay buffers; keeps its resets and pushes.
+    apply_domain_randomization(cfg, task.domain_rand)
     return cfg

@@ -1,9 +1,16 @@
 """Domain randomisation (paper appendix C.5) and payload masses on mjlab's event system,
-used by the WBC teacher and student tasks (`WbcTaskCfg.domain_rand`, `StudentTaskCfg.domain_rand`).
+used by every task (`domain_rand` of WbcTaskCfg, StudentTaskCfg, LocoTaskCfg, RecoveryTaskCfg:
+C.5 names no exception, and A.2 / A.4 list the DR parameters among the critics' inputs).
 Every randomised value is read back from the simulator (per-env model fields / data) by
 `dr_params`, a critic-only observation term; only the payload draws (which share a body with the
 base-mass draw) and the lag are recorded by their events. `enabled=False`: no randomisation, the
 payloads at their YAML masses, `dr_params` at nominal values (same size).
+
+Payloads are modelled as the evaluation / deploy sim welds them (python/handoff_tools/sim/scene.py,
+runtime/filter): a box of the payload's mass and half_size at `pos` in the parent body's frame.
+`add_payload` folds that box into the parent body's inertial (mass, CoM `body_ipos`, principal
+inertia `body_inertia` + frame `body_iquat`, per env), which is exact for the rigid dynamics: a
+welded child body and its parent move as one rigid body.
 
 The paper names the randomised quantities but not their ranges; the ranges below are ours
 (mjlab's G1 velocity defaults where mjlab has one: foot friction, encoder bias) and live in
@@ -18,6 +25,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import torch
 import yaml
@@ -29,12 +37,25 @@ BASE_BODY = "torso_link"
 FOOT_GEOMS = tuple(f"{side}_foot{i}_collision" for side in ("left", "right") for i in range(1, 8))
 
 
-def payload_masses() -> tuple[tuple[str, str, float], ...]:
-    """(name, body, kg) from the robot YAML (Jetson Thor compute stack + Dex1-1 grippers)."""
+class Payload(NamedTuple):
+    """A rigid payload welded to `body`: a box of `mass` kg and `half_size` (m) centred at `pos`
+    (m, parent body frame, box axes along the body's). pos None: a point mass at the body's CoM."""
+    name: str
+    body: str
+    mass: float
+    pos: tuple[float, float, float] | None = None
+    half_size: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+def payload_masses() -> tuple[Payload, ...]:
+    """The payloads of the robot YAML (Jetson Thor compute stack + Dex1-1 grippers)."""
     data = yaml.safe_load(ROBOT_YAML.read_text()).get("payload") or {}
     if not data.get("enabled", False):
         return ()
-    return tuple((m["name"], m["body"], float(m["mass"])) for m in data.get("masses", []))
+    return tuple(Payload(m["name"], m["body"], float(m["mass"]),
+                         tuple(float(v) for v in m["pos"]) if "pos" in m else None,
+                         tuple(float(v) for v in m.get("half_size", (0.0, 0.0, 0.0))))
+                 for m in data.get("masses", []))
 
 
 @dataclass(frozen=True)
@@ -50,7 +71,11 @@ class DomainRandCfg:
     delay_max_lag: int = 4                                    # physics steps (0..20 ms at 5 ms)
     payload: bool = True
     payload_mass_scale: tuple[float, float] = (0.9, 1.1)      # around the YAML estimates
-    payload_masses: tuple[tuple[str, str, float], ...] = field(default_factory=payload_masses)
+    payload_masses: tuple[Payload, ...] = field(default_factory=payload_masses)
+
+    def __post_init__(self) -> None:
+        # plain (name, body, kg[, pos, half_size]) tuples are accepted too
+        object.__setattr__(self, "payload_masses", tuple(Payload(*p) for p in self.payload_masses))
 
     @property
     def obs_dim(self) -> int:
@@ -121,22 +146,60 @@ def randomization_events(cfg: DomainRandCfg) -> dict:
 
 
 def _with_payload(ev: dict, cfg: DomainRandCfg) -> dict:
-    """Payload masses last: they add onto the (possibly randomised) current body mass."""
+    """Payload masses last: they add onto the (possibly randomised) current body inertial."""
     from mjlab.managers.event_manager import EventTermCfg
     from mjlab.managers.scene_entity_config import SceneEntityCfg
 
     if cfg.payload:
-        for name, body, kg in cfg.payload_masses:
+        for p in cfg.payload_masses:
             # the mass spread is randomisation: DR off carries the YAML estimate exactly
             lo, hi = cfg.payload_mass_scale if cfg.enabled else (1.0, 1.0)
-            ev[f"payload_{name}"] = EventTermCfg(mode="startup", func=add_body_mass, params={
-                "asset_cfg": SceneEntityCfg("robot", body_names=(body,)), "mass_range": (kg * lo, kg * hi),
-                "record": name})
+            ev[f"payload_{p.name}"] = EventTermCfg(mode="startup", func=add_payload, params={
+                "asset_cfg": SceneEntityCfg("robot", body_names=(p.body,)), "mass_range": (p.mass * lo, p.mass * hi),
+                "pos": p.pos, "half_size": p.half_size, "record": p.name})
     return ev
 
 
-def _add_body_mass(env, env_ids, mass_range, asset_cfg, record: str | None = None) -> None:
-    """Startup event: add a point mass (uniform in mass_range, kg) at each listed body's CoM.
+def box_inertia(mass: torch.Tensor, half_size) -> torch.Tensor:
+    """Principal moments [..., 3] of solid boxes about their centre (MuJoCo's box geom inertia)."""
+    h2 = torch.as_tensor(half_size, dtype=mass.dtype, device=mass.device).square()
+    return mass.unsqueeze(-1) / 3.0 * torch.stack([h2[1] + h2[2], h2[0] + h2[2], h2[0] + h2[1]])
+
+
+def _shift(mass: torch.Tensor, d: torch.Tensor) -> torch.Tensor:
+    """Parallel-axis term m (|d|^2 E - d d^T) [..., 3, 3]."""
+    eye = torch.eye(3, dtype=d.dtype, device=d.device)
+    return mass[..., None, None] * ((d * d).sum(-1)[..., None, None] * eye - d.unsqueeze(-1) * d.unsqueeze(-2))
+
+
+def combine_inertials(mass, ipos, inertia, iquat, add_mass, add_pos, add_inertia):
+    """A body's inertial (mass [K], CoM ipos [K, 3], principal moments [K, 3], principal frame
+    iquat [K, 4] wxyz, all in the body frame) plus a rigid part (mass [K], CoM [K, 3], inertia
+    about its CoM [K, 3, 3] in the body frame) -> the combined (mass, ipos, inertia, iquat).
+    Full 3x3 tensors about the combined CoM (parallel-axis theorem), summed, re-diagonalised."""
+    from mjlab.utils.lab_api.math import matrix_from_quat, quat_from_matrix
+
+    m = mass + add_mass
+    com = (mass.unsqueeze(-1) * ipos + add_mass.unsqueeze(-1) * add_pos) / m.unsqueeze(-1)
+    rot = matrix_from_quat(iquat)
+    full = rot @ torch.diag_embed(inertia) @ rot.mT + _shift(mass, ipos - com) \
+        + add_inertia + _shift(add_mass, add_pos - com)
+    full = 0.5 * (full + full.mT)
+    # eigh on the CPU in float64: a one-off startup computation, and no cuSOLVER on the GPU
+    moments, axes = torch.linalg.eigh(full.detach().cpu().double())
+    axes = torch.where((torch.linalg.det(axes) < 0)[:, None, None], axes * torch.tensor([1.0, 1.0, -1.0],
+                       dtype=axes.dtype), axes)      # a proper rotation (det +1), as body_iquat needs
+    quat = quat_from_matrix(axes)
+    quat = torch.where(quat[:, :1] < 0, -quat, quat)
+    dev, dt = mass.device, mass.dtype
+    return m, com, moments.to(dev, dt), quat.to(dev, dt)
+
+
+def _add_payload(env, env_ids, mass_range, asset_cfg, pos=None, half_size=(0.0, 0.0, 0.0),
+                 record: str | None = None) -> None:
+    """Startup event: weld a payload box (mass uniform in mass_range kg, `half_size`, centred at
+    `pos` in the body frame; pos None: a point mass at the body's current CoM) onto each listed
+    body, folded into its per-env inertial as scene.py's welded child body would be.
     `record`: keep the draw as robot._handoff_payload[record] [N] (first body), for dr_params -
     a payload on the base body cannot be told apart from the base-mass draw in body_mass."""
     robot = env.scene[asset_cfg.name]
@@ -145,7 +208,18 @@ def _add_body_mass(env, env_ids, mass_range, asset_cfg, record: str | None = Non
     gids = robot.indexing.body_ids.long()[torch.as_tensor(asset_cfg.body_ids, device=env.device).long()]
     add = torch.empty(len(env_ids), len(gids), device=env.device).uniform_(*mass_range)
     model = robot.data.model
-    model.body_mass[env_ids[:, None], gids[None, :]] += add
+    e, b = env_ids.long()[:, None].expand(-1, len(gids)), gids[None, :].expand(len(env_ids), -1)
+    e, b, add_f = e.reshape(-1), b.reshape(-1), add.reshape(-1)
+    # current values: the base-mass draw (and any earlier payload on the body) are kept
+    mass, ipos = model.body_mass[e, b], model.body_ipos[e, b]
+    inertia, iquat = model.body_inertia[e, b], model.body_iquat[e, b]
+    at = ipos if pos is None else torch.as_tensor(pos, dtype=ipos.dtype, device=ipos.device).expand_as(ipos)
+    own = torch.diag_embed(box_inertia(add_f, half_size))
+    m, com, moments, quat = combine_inertials(mass, ipos, inertia, iquat, add_f, at, own)
+    model.body_mass[e, b] = m
+    model.body_ipos[e, b] = com
+    model.body_inertia[e, b] = moments
+    model.body_iquat[e, b] = quat
     if record is not None:
         store = robot.__dict__.setdefault("_handoff_payload", {})
         store.setdefault(record, torch.zeros(env.num_envs, device=env.device))[env_ids] = add[:, 0]
@@ -153,10 +227,13 @@ def _add_body_mass(env, env_ids, mass_range, asset_cfg, record: str | None = Non
 
 def _payload_event():
     from mjlab.managers.event_manager import RecomputeLevel, requires_model_fields
-    return requires_model_fields("body_mass", recompute=RecomputeLevel.set_const)(_add_body_mass)
+    # set_const: mjlab's full recompute after body_mass / body_ipos edits (subtree masses,
+    # invweights, actuator_acc0)
+    return requires_model_fields("body_mass", "body_ipos", "body_inertia", "body_iquat",
+                                 recompute=RecomputeLevel.set_const)(_add_payload)
 
 
-add_body_mass = _payload_event()
+add_payload = _payload_event()
 
 
 def apply_domain_randomization(env_cfg, cfg: DomainRandCfg = DomainRandCfg()):
@@ -182,7 +259,7 @@ def _index(env, cfg: DomainRandCfg) -> dict:
         bodies = robot.indexing.body_ids.long()
         base_local = robot.find_bodies((BASE_BODY,))[0][0]
         hand_local = robot.find_bodies(HAND_BODIES, preserve_order=True)[0]
-        pay = [(name, robot.find_bodies((b,))[0][0]) for name, b, _ in cfg.payload_masses] if cfg.payload else []
+        pay = [(p.name, robot.find_bodies((p.body,))[0][0]) for p in cfg.payload_masses] if cfg.payload else []
         dev = env.device
         cache[key] = {
             "geoms": robot.indexing.geom_ids.long()[torch.tensor(geom_local, device=dev)],

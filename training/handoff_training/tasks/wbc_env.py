@@ -622,18 +622,20 @@ def make_wbc_trainer(cfg, out, device: str = "cpu", resume: bool = False, task: 
             from mjlab.rl import RslRlVecEnvWrapper
             from torch.utils.tensorboard import SummaryWriter
 
-            torch.manual_seed(cfg.seed)
-            self.cfg, self.device, self.out = cfg, device, Path(out)
+            from handoff_training.rl import distributed
+            self.dist, dev = distributed.init_from_env(device)   # one process per GPU (rl/distributed.py)
+            torch.manual_seed(cfg.seed + self.dist.rank)
+            self.cfg, self.device, self.out = cfg, dev, Path(out)
             self.task = task or WbcTaskCfg(stability=StabilityCfg(enabled=bool(getattr(cfg, "stability", False))),
                                            domain_rand=DomainRandCfg(enabled=bool(getattr(cfg, "domain_rand", True))))
             self.out.mkdir(parents=True, exist_ok=True)
             env_cfg = wbc_env_cfg(cfg.ppo.num_envs, self.task)
-            env_cfg.seed = cfg.seed
-            self.env = RslRlVecEnvWrapper(ManagerBasedRlEnv(cfg=env_cfg, device=device))
+            env_cfg.seed = cfg.seed + self.dist.rank
+            self.env = RslRlVecEnvWrapper(ManagerBasedRlEnv(cfg=env_cfg, device=dev))
             obs = self.env.get_observations()
-            self.actor = WbcActor(WbcActorCfg(history_length=self.task.history_length)).to(device)
+            self.actor = WbcActor(WbcActorCfg(history_length=self.task.history_length)).to(dev)
             assert obs["actor"].shape[1] == self.actor.cfg.obs_dim, obs["actor"].shape
-            self.critic = Critic(obs["critic"].shape[1]).to(device)
+            self.critic = Critic(obs["critic"].shape[1]).to(dev)
             self.opt = torch.optim.Adam(list(self.actor.parameters()) + list(self.critic.parameters()),
                                         lr=cfg.ppo.learning_rate)
             self.lr = cfg.ppo.learning_rate
@@ -643,9 +645,11 @@ def make_wbc_trainer(cfg, out, device: str = "cpu", resume: bool = False, task: 
             self.iteration = 0
             if resume:
                 self._resume()
-            self.writer = SummaryWriter(str(self.out / "tb"))
-            (self.out / "train_cfg.json").write_text(json.dumps(
-                {**asdict(cfg), "wbc_task": json.loads(json.dumps(asdict(self.task), default=str))}, indent=1))
+            distributed.broadcast_parameters(self.actor, self.critic)
+            self.writer = SummaryWriter(str(self.out / "tb")) if self.dist.main else None
+            if self.dist.main:
+                (self.out / "train_cfg.json").write_text(json.dumps(
+                    {**asdict(cfg), "wbc_task": json.loads(json.dumps(asdict(self.task), default=str))}, indent=1))
 
         def _context(self):
             n = self.env.num_envs
@@ -653,6 +657,8 @@ def make_wbc_trainer(cfg, out, device: str = "cpu", resume: bool = False, task: 
 
         def save(self) -> Path:
             path = self.out / f"model_{self.iteration}.pt"
+            if not self.dist.main:
+                return path
             torch.save({"kind": "teacher-wbc", "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
                         "optimizer": self.opt.state_dict(), "iter": self.iteration, "lr": self.lr,
                         "actor_cfg": asdict(self.actor.cfg), "train_cfg": asdict(self.cfg),
