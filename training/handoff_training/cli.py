@@ -104,7 +104,9 @@ def _select_device(args: argparse.Namespace) -> str:
     """--device, else CUDA when present; on CPU at most 2 torch threads (the env uses a core too)."""
     import torch
 
-    device = args.device or ("cuda:0" if torch.cuda.is_available() else "cpu")
+    # Under a multi-process launcher (torchrun) each rank takes its own GPU, as rsl-rl requires.
+    local = int(os.environ.get("LOCAL_RANK", "0")) if int(os.environ.get("WORLD_SIZE", "1")) > 1 else 0
+    device = args.device or (f"cuda:{local}" if torch.cuda.is_available() else "cpu")
     if device == "cpu":
         torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
     return device

@@ -162,6 +162,7 @@ def train_teacher(task_name: str, out: str | Path, smoke: bool = False, num_envs
     save_every = save_interval or save_every
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    seed += int(os.environ.get("RANK", "0"))      # multi-GPU ranks (rsl-rl's): their own episodes
     torch.manual_seed(seed)
     env_cfg = task.env_cfg(ppo.num_envs, smoke, domain_rand=domain_rand)
     env_cfg.seed = seed
