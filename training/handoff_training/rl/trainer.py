@@ -25,11 +25,18 @@ from handoff_training.rl.masking import clipped_surrogate, masked_entropy, norma
 from handoff_training.tasks.delayed_fall import action_ignored
 
 
-def _make_env(cfg: TrainCfg, device: str, task=None, rank: int = 0):
-    os.environ.setdefault("WANDB_MODE", "disabled")
-    from mjlab.envs import ManagerBasedRlEnv
-    from mjlab.rl import RslRlVecEnvWrapper
+def distillation_cfg_for(cfg: TrainCfg):
+    """The distillation (teachers, KL terms, context channels) a run config asks for."""
+    from handoff_training.teachers.checkpoint_teacher import loco_recovery_distillation_cfg
+    if cfg.ablation:
+        from handoff_training.ablations import distillation_cfg, resolve
+        return distillation_cfg(resolve(cfg.ablation), cfg.kl_anneal_updates)
+    return {"walker": walker_distillation_cfg, "handoff": handoff_distillation_cfg,
+            "loco-recovery": loco_recovery_distillation_cfg}[cfg.distill](cfg.kl_anneal_updates)
 
+
+def student_env_cfg_for(cfg: TrainCfg, task=None, rank: int = 0):
+    """The student env config of a run (ablation row / stability stack / fall-delay masks)."""
     from handoff_training.tasks.student_env import finalize_rewards, student_env_cfg
 
     if cfg.task != "student":
@@ -43,7 +50,14 @@ def _make_env(cfg: TrainCfg, device: str, task=None, rank: int = 0):
         add_stability_rewards(env_cfg)
     finalize_rewards(env_cfg)      # terms added above get the fall-delay mask too
     env_cfg.seed = cfg.seed + rank      # data-parallel ranks step different episodes
-    return RslRlVecEnvWrapper(ManagerBasedRlEnv(cfg=env_cfg, device=device))
+    return env_cfg
+
+
+def _make_env(cfg: TrainCfg, device: str, task=None, rank: int = 0):
+    os.environ.setdefault("WANDB_MODE", "disabled")
+    from mjlab.envs import ManagerBasedRlEnv
+    from mjlab.rl import RslRlVecEnvWrapper
+    return RslRlVecEnvWrapper(ManagerBasedRlEnv(cfg=student_env_cfg_for(cfg, task, rank), device=device))
 
 
 def _student_task(dcfg, wbc_ckpt: str | None, domain_rand: bool = True):
@@ -80,7 +94,9 @@ def _check_critic_input(state: dict, critic, ckpt) -> None:
 
 class Trainer:
     def __init__(self, cfg: TrainCfg, out: str | Path, device: str = "cpu", resume: bool = False,
-                 teacher_checkpoints: dict[str, str] | None = None) -> None:
+                 teacher_checkpoints: dict[str, str] | None = None, env=None) -> None:
+        """`env`: an already built RslRlVecEnvWrapper of this run's student env (mjlab's train
+        script builds it from the registered config); None builds it here."""
         from torch.utils.tensorboard import SummaryWriter
 
         from handoff_training.tasks.student_env import JOINT_NAMES, proprio
@@ -91,15 +107,11 @@ class Trainer:
         torch.manual_seed(cfg.seed + self.dist.rank)
         self.cfg, self.device, self.out = cfg, device, Path(out)
         self.out.mkdir(parents=True, exist_ok=True)
-        from handoff_training.teachers.checkpoint_teacher import CheckpointTeacher, loco_recovery_distillation_cfg
-        if cfg.ablation:
-            from handoff_training.ablations import distillation_cfg, resolve
-            dcfg = distillation_cfg(resolve(cfg.ablation), cfg.kl_anneal_updates)
-        else:
-            dcfg = {"walker": walker_distillation_cfg, "handoff": handoff_distillation_cfg,
-                    "loco-recovery": loco_recovery_distillation_cfg}[cfg.distill](cfg.kl_anneal_updates)
+        from handoff_training.teachers.checkpoint_teacher import CheckpointTeacher
+        dcfg = distillation_cfg_for(cfg)
         wbc_ckpt = cfg.wbc_teacher or (teacher_checkpoints or {}).get("wbc")
-        self.env = _make_env(cfg, device, _student_task(dcfg, wbc_ckpt, cfg.domain_rand), self.dist.rank)
+        self.env = env if env is not None else \
+            _make_env(cfg, device, _student_task(dcfg, wbc_ckpt, cfg.domain_rand), self.dist.rank)
         self.proprio = proprio
         base = self.env.unwrapped
         obs = self.env.get_observations()
@@ -154,6 +166,10 @@ class Trainer:
             ckpt = find_checkpoint(self.out)
         except Exception:
             return
+        self.load(ckpt)
+
+    def load(self, ckpt) -> None:
+        """Continue from a checkpoint of this run's kind (weights, optimizer, iteration, lr)."""
         data = torch.load(ckpt, map_location=self.device, weights_only=False)
         _check_critic_input(data["critic"], self.critic, ckpt)
         self.actor.load_state_dict(data["actor"])
@@ -309,7 +325,7 @@ class Trainer:
                 count += 1
         out = {k: v / count for k, v in sums.items()}
         out["lr"] = self.lr
-        out["std_mean"] = float(self.actor.std.mean())
+        out["std_mean"] = float(self.actor.std.detach().mean())
         return out
 
     # -------------------------------------------------------------- main loop

@@ -610,8 +610,10 @@ def _teacher_distillation_cfg():
                            load_balance_coef=0.0, routing_coef=0.0)
 
 
-def make_wbc_trainer(cfg, out, device: str = "cpu", resume: bool = False, task: WbcTaskCfg | None = None):
-    """PPO (appendix C.5) on the WBC task: the student Trainer's loop with the WBC actor and no KL."""
+def make_wbc_trainer(cfg, out, device: str = "cpu", resume: bool = False, task: WbcTaskCfg | None = None,
+                     env=None):
+    """PPO (appendix C.5) on the WBC task: the student Trainer's loop with the WBC actor and no KL.
+    `env`: an already built RslRlVecEnvWrapper of the WBC env (mjlab's train script); None builds it."""
     from handoff_training.distill.loss import DistillationLoss
     from handoff_training.models.student import Critic
     from handoff_training.rl.trainer import Trainer
@@ -629,9 +631,12 @@ def make_wbc_trainer(cfg, out, device: str = "cpu", resume: bool = False, task: 
             self.task = task or WbcTaskCfg(stability=StabilityCfg(enabled=bool(getattr(cfg, "stability", False))),
                                            domain_rand=DomainRandCfg(enabled=bool(getattr(cfg, "domain_rand", True))))
             self.out.mkdir(parents=True, exist_ok=True)
-            env_cfg = wbc_env_cfg(cfg.ppo.num_envs, self.task)
-            env_cfg.seed = cfg.seed + self.dist.rank
-            self.env = RslRlVecEnvWrapper(ManagerBasedRlEnv(cfg=env_cfg, device=dev))
+            if env is not None:
+                self.env = env
+            else:
+                env_cfg = wbc_env_cfg(cfg.ppo.num_envs, self.task)
+                env_cfg.seed = cfg.seed + self.dist.rank
+                self.env = RslRlVecEnvWrapper(ManagerBasedRlEnv(cfg=env_cfg, device=dev))
             obs = self.env.get_observations()
             self.actor = WbcActor(WbcActorCfg(history_length=self.task.history_length)).to(dev)
             assert obs["actor"].shape[1] == self.actor.cfg.obs_dim, obs["actor"].shape
