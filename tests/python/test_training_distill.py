@@ -165,3 +165,22 @@ def test_walker_cfg_supervises_body_with_loco_only():
     ctx["recover"] = torch.zeros(3, dtype=torch.bool)
     kls = loss.kl_terms(mu_s, std_s, {"loco": teachers["loco"]}, loss.channels(ctx))
     assert set(kls) == {"body"} and kls["body"].item() == pytest.approx(2.0)
+
+
+def test_limp_samples_supervise_nothing():
+    """`context["acted"]` False (a fall delay's ignored actions): the sample leaves every KL
+    term's active-subset mean. Walker config, 3 samples at per-dim KL 2.0, 2.0 and a limp one
+    made 100x larger: the body term stays 2.0, and equals the mean over the acted samples."""
+    loss = DistillationLoss(walker_distillation_cfg())
+    mu_s, std_s, teachers, ctx = _batch()
+    ctx["recover"] = torch.zeros(3, dtype=torch.bool)
+    mu_s[2, :15] = -12.0                                     # KL per dim 0.5 * 14^2 = 98 on sample 2
+    with_limp = loss.kl_terms(mu_s, std_s, {"loco": teachers["loco"]}, loss.channels(ctx))
+    assert with_limp["body"].item() == pytest.approx((2.0 + 2.0 + 98.0) / 3)
+    ctx["acted"] = torch.tensor([True, True, False])
+    total, logs = loss(mu_s, std_s, {"loco": teachers["loco"]}, ctx, torch.full((3, 3), 1 / 3), 0)
+    assert logs["kl_body"] == pytest.approx(2.0)
+    cfg = walker_distillation_cfg()
+    want = logs["coef_body"] * 2.0 + cfg.load_balance_coef * logs["load_balance"] + \
+        cfg.routing_coef * logs["recovery_routing"]
+    assert total.item() == pytest.approx(want, rel=1e-6)

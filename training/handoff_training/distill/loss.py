@@ -130,8 +130,9 @@ class DistillationLoss:
         return torch.zeros(n, dtype=torch.bool, device=device)
 
     def kl_terms(self, mu_s: torch.Tensor, std_s: torch.Tensor, teachers: dict[str, tuple[torch.Tensor, torch.Tensor]],
-                 channels: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """Each term's active-subset-mean KL (uncoefficiented)."""
+                 channels: dict[str, torch.Tensor], acted: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """Each term's active-subset-mean KL (uncoefficiented). `acted`: samples whose action the
+        env executed (None: all); the others (a fall delay's limp steps) supervise nothing."""
         std_s = std_s.expand_as(mu_s)
         out = {}
         for term in self.cfg.terms:
@@ -153,6 +154,8 @@ class DistillationLoss:
                 mask = channels[term.mask_channel] > 0.5
                 if term.mask_complement:
                     mask = ~mask
+            if acted is not None:
+                mask = mask & acted
             out[term.name] = masked_mean(per_dim, mask)
         return out
 
@@ -178,10 +181,13 @@ class DistillationLoss:
         return masked_mean(-torch.log(g.clamp_min(1e-8)).unsqueeze(-1), recover)
 
     def __call__(self, mu_s, std_s, teachers, context: Context, gate: torch.Tensor, update: int):
-        """Total distillation loss and a log dict (floats)."""
+        """Total distillation loss and a log dict (floats). `context["acted"]` (optional, bool per
+        sample): only samples whose action the env executed enter the KL terms; the teachers'
+        outputs on a fall delay's limp steps were never trained (their actions are ignored there too)."""
         channels = self.channels(context)
         recover = self.recover_mask(channels, mu_s.shape[0], mu_s.device)
-        kls = self.kl_terms(mu_s, std_s, teachers, channels)
+        acted = context.get("acted") if isinstance(context, dict) else None
+        kls = self.kl_terms(mu_s, std_s, teachers, channels, acted)
         total = mu_s.sum() * 0.0
         logs = {}
         for term in self.cfg.terms:

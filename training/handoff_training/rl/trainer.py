@@ -305,7 +305,7 @@ class Trainer:
                 else:
                     value_loss = (value - ret).square().mean()
                 t_mb = {k: (m[idx], s) for k, (m, s) in teachers.items()}
-                ctx = {"command": flat["cmd"][idx], "recover": flat["rec"][idx]}
+                ctx = {"command": flat["cmd"][idx], "recover": flat["rec"][idx], "acted": active}
                 distill, dlogs = self.distill(mu, self.actor.std, t_mb, ctx, gate, self.iteration)
                 loss = surrogate + ppo.value_loss_coef * value_loss - ppo.entropy_coef * entropy + distill
                 self.opt.zero_grad()
