@@ -177,6 +177,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.subcommand == "motion":
         return args.motion_func(args)
     if args.subcommand in ("train", "export"):
+        args.argv = argv          # `handoff train --gpus N` relaunches this very command line
         return args.func(args)
     if args.subcommand == "eval":
         return __import__("handoff_tools.eval.cli", fromlist=["cli"]).cmd_eval(args)

@@ -100,3 +100,16 @@ def test_two_rank_student_training_keeps_the_ranks_identical(tmp_path):
             assert torch.equal(a[part][key], b[part][key]), (part, key)
     assert a["lr"] == b["lr"] and a["reward"] != b["reward"]          # own envs, shared model
     assert (tmp_path / "run" / "summary.json").is_file() and (tmp_path / "run" / "model_1.pt").is_file()
+
+
+def test_gpus_flag_refuses_rsl_rl_teachers_on_cpu(capsys):
+    """`handoff train teacher-loco --gpus 2 --device cpu`: rsl-rl's multi-process mode needs CUDA,
+    so the command says so instead of launching ranks that would fail."""
+    import argparse
+
+    from handoff_training.cli import add_parsers, cmd_train
+    parser = argparse.ArgumentParser()
+    add_parsers(parser.add_subparsers())
+    args = parser.parse_args(["train", "teacher-loco", "--gpus", "2", "--device", "cpu", "--out", "x"])
+    assert cmd_train(args) == 2
+    assert "one CUDA device per process" in capsys.readouterr().err

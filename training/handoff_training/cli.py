@@ -28,6 +28,9 @@ def add_parsers(sub) -> None:
                        help="CPU demonstration preset: fixed lr 3e-4 (no adaptive-KL schedule), student "
                             "sigma init 0.5 (the teacher's); see rl/config.py CPU_DEMO")
     train.add_argument("--device", default=None, help="cpu or cuda:0 (default: cuda if available)")
+    train.add_argument("--gpus", type=int, default=1,
+                       help="data-parallel processes, one per GPU (relaunches under torch.distributed.run; "
+                            "--num-envs is per process)")
     train.add_argument("--stability", action="store_true", help="add the B.5 stability reward stack (student, teacher-wbc)")
     train.add_argument("--no-dr", dest="no_dr", action="store_true",
                        help="no domain randomisation (every task: student incl. ablation rows, teacher-wbc, "
@@ -40,8 +43,35 @@ def add_parsers(sub) -> None:
     export.set_defaults(func=cmd_export)
 
 
+def _relaunch_data_parallel(args: argparse.Namespace) -> int:
+    """`--gpus N`: the same command in N processes under torch.distributed.run (torchrun), which
+    sets WORLD_SIZE/RANK/LOCAL_RANK for rl/distributed.py (our trainer) or rsl-rl (the teachers)."""
+    import subprocess
+
+    from handoff_training.rl.teacher_runner import TEACHER_TASKS
+    if args.task in TEACHER_TASKS and (args.device or "cuda").startswith("cpu"):
+        print(f"error: {args.task} trains on rsl-rl's runner, whose multi-process mode needs one CUDA device "
+              "per process; --gpus > 1 on CPU works for student, teacher-wbc and the ablation rows", file=sys.stderr)
+        return 2
+    argv = list(getattr(args, "argv", None) or sys.argv[1:])
+    rest, skip = [], False
+    for a in argv:
+        if skip:
+            skip = False
+        elif a == "--gpus":
+            skip = True
+        elif not a.startswith("--gpus="):
+            rest.append(a)
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc-per-node", str(args.gpus),
+           "-m", "handoff_tools.cli", *rest]
+    print(f"[train] {args.gpus} data-parallel processes: {' '.join(cmd)}", flush=True)
+    return subprocess.call(cmd)
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     os.environ.setdefault("WANDB_MODE", "disabled")
+    if args.gpus > 1 and int(os.environ.get("WORLD_SIZE", "1")) <= 1:
+        return _relaunch_data_parallel(args)
     from handoff_training.rl.config import TrainCfg
     from handoff_training.rl.trainer import Trainer
 

@@ -11,8 +11,8 @@
 #
 # Everything goes to OUT/<stage>/ (checkpoints, TensorBoard, train.log). The student stage then
 # exports OUT/student/handoff_student.onnx (contract + parity checked) and runs the paper's
-# evaluation protocol on it into OUT/student/eval/. GPUS > 1: one process per GPU under torchrun
-# (data-parallel; envs are per GPU). Environment: PYTHON (default the repo's .venv), EXTRA (more
+# evaluation protocol on it into OUT/student/eval/. GPUS > 1: one process per GPU (`handoff train
+# --gpus`, torch.distributed.run; data-parallel, envs are per GPU). Environment: PYTHON (default the repo's .venv), EXTRA (more
 # `handoff train` options, e.g. "--stability" or "--no-dr"), EVAL=0 (export only, no evaluation).
 set -euo pipefail
 STAGE=${1:?usage: paper_stage.sh STAGE OUT [GPUS]}
@@ -36,14 +36,10 @@ if [ "$STAGE" = student ]; then
 fi
 # shellcheck disable=SC2206
 ARGS+=(${EXTRA:-})
+ARGS+=(--gpus "$GPUS")
 mkdir -p "$DIR"
-if [ "$GPUS" -gt 1 ]; then
-  RUN=("$PY" -m torch.distributed.run --standalone --nproc-per-node "$GPUS" -m handoff_tools.cli)
-else
-  RUN=("$PY" -m handoff_tools.cli)
-fi
-echo "[paper_stage] $(date -Is) ${RUN[*]} ${ARGS[*]}" | tee -a "$DIR/train.log"
-"${RUN[@]}" "${ARGS[@]}" 2>&1 | tee -a "$DIR/train.log"
+echo "[paper_stage] $(date -Is) handoff ${ARGS[*]}" | tee -a "$DIR/train.log"
+"$PY" -m handoff_tools.cli "${ARGS[@]}" 2>&1 | tee -a "$DIR/train.log"
 if [ "$STAGE" = student ] || [[ "$STAGE" == ablation:* ]]; then
   "$PY" -m handoff_tools.cli export "$DIR" -o "$DIR/handoff_student.onnx" | tee "$DIR/export.json"
   [ "${EVAL:-1}" = 0 ] && exit 0
