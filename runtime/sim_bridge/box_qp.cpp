@@ -1,7 +1,6 @@
 #include "sim_bridge/box_qp.hpp"
 
 #include <algorithm>
-#include <cmath>
 
 namespace handoff {
 
@@ -19,8 +18,9 @@ BoxQp::Status BoxQp::solve(const Matrix& H, const Vector& g, const Vector& lb, c
     x_[i] = std::clamp(0.0, lb[i], ub[i]);
     state_[i] = (lb[i] == ub[i] || (x_[i] == lb[i] && lb[i] > 0.0)) ? -1 : (x_[i] == ub[i] && ub[i] < 0.0 ? 1 : 0);
   }
-  const double scale = 1.0 + g.cwiseAbs().maxCoeff() + H.cwiseAbs().maxCoeff() * (ub - lb).cwiseAbs().maxCoeff();
-  const double multiplier_tol = 1e-13 * (std::isfinite(scale) ? scale : 1.0);
+  // Multiplier sign test relative to the gradient's scale at the current point (not the box
+  // width, which is ~1e10 for an unlimited joint).
+  const double h_max = H.cwiseAbs().maxCoeff(), g_max = g.cwiseAbs().maxCoeff();
   const int max_iterations = 10 * n + 20;
   for (iterations_ = 1; iterations_ <= max_iterations; ++iterations_) {
     // Minimiser over the free variables with the others fixed.
@@ -76,7 +76,7 @@ BoxQp::Status BoxQp::solve(const Matrix& H, const Vector& g, const Vector& lb, c
     gradient_.noalias() = H * x_;
     gradient_ += g;
     int release = -1;
-    double worst = multiplier_tol;
+    double worst = 1e-13 * (1.0 + g_max + h_max * x_.cwiseAbs().maxCoeff());
     for (int i = 0; i < n; ++i) {
       if (state_[i] == 0 || lb[i] == ub[i]) continue;
       const double violation = state_[i] < 0 ? -gradient_[i] : gradient_[i];

@@ -56,9 +56,7 @@ def _handoff_runner(task: str):
             self.trainer.load(path)
 
         def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False):
-            summary = self.trainer.learn(num_learning_iterations)
-            self.trainer.save()
-            return summary
+            return self.trainer.learn(num_learning_iterations)   # saves on its last iteration
 
     HandoffRunner.__name__ = HandoffRunner.__qualname__ = "HandoffRunner"
     return HandoffRunner

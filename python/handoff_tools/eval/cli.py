@@ -12,7 +12,7 @@ import argparse
 import json
 import sys
 
-from handoff_tools.eval.parallel import ADAPTERS, IK_ADAPTERS
+from handoff_tools.eval.parallel import ADAPTERS
 
 
 def add_eval_parser(sub) -> None:

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Protocol
 
@@ -564,12 +564,8 @@ def measure_throughput(policy: str = "holosoma-g1-walk", seconds: float = 10.0, 
 
 
 def _throughput_job(policy, seconds, adapter, cpp_stepper, barrier=None, results=None) -> dict:
-    factory = None
-    if adapter != "none":
-        from handoff_tools.eval.ik_adapter import ik_adapter_factory
-        from handoff_tools.eval.parallel import IK_ADAPTERS
-        factory = ik_adapter_factory(backend=IK_ADAPTERS[adapter])
-    r = measure_throughput(policy, seconds, factory, cpp_stepper=cpp_stepper,
+    from handoff_tools.eval.parallel import adapter_factory
+    r = measure_throughput(policy, seconds, adapter_factory(adapter), cpp_stepper=cpp_stepper,
                            sync=None if barrier is None else barrier.wait)
     if results is not None:
         results.put(r)

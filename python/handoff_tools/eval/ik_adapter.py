@@ -82,6 +82,13 @@ class IKConfig:
         return asdict(self)
 
 
+def arm_selection(motor_joint_names, cfg: IKConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(motor indices the head drives, their ready-pose values): shared by both heads."""
+    names = list(motor_joint_names)
+    arm = np.array([i for i, n in enumerate(names) if any(k in n for k in ARM_JOINT_KEYS)])
+    return arm, np.array([cfg.ready_pose.get(names[i], 0.0) for i in arm])
+
+
 class DiffIKArms:
     """Maps pelvis-frame wrist targets to arm joint targets (motor order)."""
 
@@ -92,7 +99,7 @@ class DiffIKArms:
         self.cfg = cfg = config or IKConfig()
         self.model = model
         names = list(motor_joint_names)
-        self.arm_motor_indices = np.array([i for i, n in enumerate(names) if any(k in n for k in ARM_JOINT_KEYS)])
+        self.arm_motor_indices, self.ready = arm_selection(names, cfg)
         self.other_motor_indices = np.array([i for i in range(len(names)) if i not in set(self.arm_motor_indices)])
         jid = [model.joint(n).id for n in names]
         self.motor_qadr = np.array([model.jnt_qposadr[j] for j in jid])
@@ -102,7 +109,6 @@ class DiffIKArms:
         self.frozen_dofs = [d for d in range(model.nv) if d not in arm_dofs]
         self.arm_dofs = np.array(sorted(arm_dofs))
         self.other_range = np.array([model.jnt_range[jid[i]] for i in self.other_motor_indices])
-        self.ready = np.array([cfg.ready_pose.get(names[i], 0.0) for i in self.arm_motor_indices])
 
         self.configuration = mink.Configuration(model)
         self.tasks = []
@@ -325,8 +331,7 @@ class CompiledIKArms:
             raise ValueError("the compiled IK head solves the reduced position-only QP; use DiffIKArms "
                              "(the mink head) for reduced_qp=False, another solver or an orientation cost")
         names = list(motor_joint_names)
-        self.arm_motor_indices = np.array([i for i, n in enumerate(names) if any(k in n for k in ARM_JOINT_KEYS)])
-        self.ready = np.array([cfg.ready_pose.get(names[i], 0.0) for i in self.arm_motor_indices])
+        self.arm_motor_indices, self.ready = arm_selection(names, cfg)
         self.native_config = rt.DiffIkConfig()
         for key in ("wrist_cost", "posture_cost", "lm_damping", "solver_damping", "max_iters", "rate_hz", "pos_tol",
                     "step_tol", "max_step_rad", "stall_tol", "lowpass_tau_s", "limit_gain"):

@@ -12,13 +12,23 @@ import os
 import sys
 import time
 from dataclasses import dataclass
-from typing import Callable, Iterable, Iterator
+from typing import Callable, Iterator
 
 _EPISODE = None
 # Adapter name -> IK head backend (python/handoff_tools/eval/ik_adapter.py): the compiled head
 # runs inside the C++ stepper; the mink head is the reference it is tested against.
 IK_ADAPTERS = {"ik": "compiled", "ik-mink": "mink"}
 ADAPTERS = ("none", *IK_ADAPTERS)
+
+
+def adapter_factory(adapter: str, ik_lowpass_tau_s: float = 0.0):
+    """`Episode(..., adapter_factory=...)` for an adapter name (None for "none")."""
+    if adapter == "none":
+        return None
+    if adapter not in IK_ADAPTERS:
+        raise ValueError(f"unknown adapter '{adapter}' (none, {', '.join(IK_ADAPTERS)})")
+    from handoff_tools.eval.ik_adapter import IKConfig, ik_adapter_factory
+    return ik_adapter_factory(IKConfig(lowpass_tau_s=ik_lowpass_tau_s), IK_ADAPTERS[adapter])
 
 
 @dataclass(frozen=True)
@@ -30,13 +40,7 @@ class EpisodeSpec:
 
     def build(self):
         from handoff_tools.eval.episode import Episode, EpisodeConfig
-        factory = None
-        if self.adapter in IK_ADAPTERS:
-            from handoff_tools.eval.ik_adapter import IKConfig, ik_adapter_factory
-            factory = ik_adapter_factory(IKConfig(lowpass_tau_s=self.ik_lowpass_tau_s), IK_ADAPTERS[self.adapter])
-        elif self.adapter != "none":
-            raise ValueError(f"unknown adapter '{self.adapter}' (none, {', '.join(IK_ADAPTERS)})")
-        return Episode(EpisodeConfig(policy=self.policy), factory)
+        return Episode(EpisodeConfig(policy=self.policy), adapter_factory(self.adapter, self.ik_lowpass_tau_s))
 
 
 def _init(spec: EpisodeSpec) -> None:

@@ -107,14 +107,22 @@ def _load(args):
     return load_any(args.input, **kw)
 
 
-def cmd_filter(args) -> int:
-    from handoff_tools.motion.clip import ClipError, save_npz
-    from handoff_tools.motion.cop_filter import CopFilter
-
+def _load_or_say_why(args):
+    """The input clip, or None after printing why it cannot be read."""
+    from handoff_tools.motion.clip import ClipError
     try:
-        clip = _load(args)
+        return _load(args)
     except ClipError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return None
+
+
+def cmd_filter(args) -> int:
+    from handoff_tools.motion.clip import save_npz
+    from handoff_tools.motion.cop_filter import CopFilter
+
+    clip = _load_or_say_why(args)
+    if clip is None:
         return 2
     filt = CopFilter(_config(args))
     out, report, hb, ha = filt.filter_clip(clip)
@@ -133,13 +141,10 @@ def cmd_filter(args) -> int:
 
 
 def cmd_inspect(args) -> int:
-    from handoff_tools.motion.clip import ClipError
     from handoff_tools.motion.cop_filter import CopFilter
 
-    try:
-        clip = _load(args)
-    except ClipError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    clip = _load_or_say_why(args)
+    if clip is None:
         return 2
     filt = CopFilter(_config(args))
     h = filt.clip_h(clip)

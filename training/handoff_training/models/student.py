@@ -20,6 +20,8 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from handoff_training.rl import distributed   # data-parallel ranks pool normaliser batches
+
 FRAME_TERMS = (("joint_pos_rel", 29), ("joint_vel", 29), ("projected_gravity", 3), ("base_ang_vel", 3),
                ("last_action", 29), ("handoff_command", 10), ("gait_phase", 4))
 FRAME_DIM = sum(d for _, d in FRAME_TERMS)          # 107
@@ -59,7 +61,6 @@ class RunningNormalizer(nn.Module):
 
     @torch.no_grad()
     def update(self, x: torch.Tensor) -> None:
-        from handoff_training.rl import distributed
         x = x.reshape(-1, x.shape[-1])
         if distributed.active():    # data-parallel ranks pool their batches: equal statistics
             n, batch_mean, batch_var = distributed.pooled_moments(x)
