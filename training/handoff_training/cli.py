@@ -21,12 +21,21 @@ def add_parsers(sub) -> None:
     train.add_argument("--num-envs", type=int, default=None)
     train.add_argument("--iterations", type=int, default=None)
     train.add_argument("--save-interval", type=int, default=None)
-    train.add_argument("--distill", choices=("walker", "handoff", "loco-recovery"), default="walker")
+    train.add_argument("--distill", choices=("walker", "walker-whole-body", "handoff", "loco-recovery"),
+                       default="walker",
+                       help="student teachers: walker = the external walker on the body slice; "
+                            "walker-whole-body = the walker on all 29 dims (no WBC teacher yet); handoff = "
+                            "the three trained teachers (--teacher wbc=... loco=... amp=...)")
     train.add_argument("--teacher", action="append", default=[], metavar="NAME=RUN_OR_CHECKPOINT",
                        help="a trained teacher for distillation: loco=DIR, amp=DIR, wbc=DIR (repeatable)")
     train.add_argument("--cpu-demo", action="store_true",
                        help="CPU demonstration preset: fixed lr 3e-4 (no adaptive-KL schedule), student "
                             "sigma init 0.5 (the teacher's); see rl/config.py CPU_DEMO")
+    train.add_argument("--pure-distill", dest="pure_distill", action="store_true",
+                       help="student: no PPO surrogate/entropy, only the distillation terms (DAgger: the "
+                            "student acts, the teachers label); TrainCfg.policy_gradient_coef = 0")
+    train.add_argument("--learning-rate", dest="learning_rate", type=float, default=None,
+                       help="fixed learning rate (no adaptive-KL schedule)")
     train.add_argument("--device", default=None, help="cpu or cuda:0 (default: cuda if available)")
     train.add_argument("--gpus", type=int, default=1,
                        help="data-parallel processes, one per GPU (relaunches under torch.distributed.run; "
@@ -121,6 +130,10 @@ def _apply_run_options(cfg, args: argparse.Namespace):
         cfg = replace(cfg, **CPU_DEMO, ppo=replace(cfg.ppo, **CPU_DEMO_PPO))
     if args.num_envs:
         cfg = replace(cfg, ppo=replace(cfg.ppo, num_envs=args.num_envs))
+    if getattr(args, "learning_rate", None):
+        cfg = replace(cfg, ppo=replace(cfg.ppo, schedule="fixed", learning_rate=args.learning_rate))
+    if getattr(args, "pure_distill", False):
+        cfg = replace(cfg, policy_gradient_coef=0.0)
     if args.iterations:
         cfg = replace(cfg, max_iterations=args.iterations)
     if args.save_interval:

@@ -25,7 +25,7 @@ class PpoCfg:
 @dataclass(frozen=True)
 class TrainCfg:
     task: str = "student"
-    distill: str = "walker"            # walker | handoff (3 teachers; needs all of them)
+    distill: str = "walker"            # walker | walker-whole-body | handoff (3 teachers) | loco-recovery
     max_iterations: int = 30_000
     save_interval: int = 50
     seed: int = 42
@@ -36,6 +36,10 @@ class TrainCfg:
     wbc_teacher: str | None = None     # teacher-wbc checkpoint (model_N.pt) for distillation
     student_init_std: float = 1.0      # the student's shared sigma at init (appendix C.4: 1.0)
     domain_rand: bool = True           # C.5 domain randomisation (critic block stays, nominal, when off)
+    # Weight of PPO's surrogate and entropy terms in the student loss (1 = the paper's L_PPO + KL).
+    # 0 = pure distillation (DAgger: the student acts, the teachers label its states; the critic
+    # still learns, so a run can switch PPO back on from the checkpoint).
+    policy_gradient_coef: float = 1.0
     ppo: PpoCfg = field(default_factory=PpoCfg)
 
 

@@ -17,7 +17,8 @@ from pathlib import Path
 
 import torch
 
-from handoff_training.distill.loss import DistillationLoss, handoff_distillation_cfg, walker_distillation_cfg
+from handoff_training.distill.loss import (DistillationLoss, handoff_distillation_cfg, walker_distillation_cfg,
+                                          walker_whole_body_distillation_cfg)
 from handoff_training.models.student import Critic, StudentActor, StudentCfg
 from handoff_training.rl import distributed
 from handoff_training.rl.config import TrainCfg
@@ -31,7 +32,8 @@ def distillation_cfg_for(cfg: TrainCfg):
     if cfg.ablation:
         from handoff_training.ablations import distillation_cfg, resolve
         return distillation_cfg(resolve(cfg.ablation), cfg.kl_anneal_updates)
-    return {"walker": walker_distillation_cfg, "handoff": handoff_distillation_cfg,
+    return {"walker": walker_distillation_cfg, "walker-whole-body": walker_whole_body_distillation_cfg,
+            "handoff": handoff_distillation_cfg,
             "loco-recovery": loco_recovery_distillation_cfg}[cfg.distill](cfg.kl_anneal_updates)
 
 
@@ -137,7 +139,8 @@ class Trainer:
             elif tc.name in (teacher_checkpoints or {}):   # a trained teacher (handoff train teacher-*)
                 self.teachers[tc.name] = CheckpointTeacher(teacher_checkpoints[tc.name], base, device)
             elif tc.name == "loco":
-                self.teachers["loco"] = OnnxTeacher(OnnxTeacherCfg(std=cfg.teacher_std), base.num_envs,
+                self.teachers["loco"] = OnnxTeacher(OnnxTeacherCfg(std=cfg.teacher_std, action_slice=tc.action_slice),
+                                                    base.num_envs,
                                                     scale.cpu(), offset.cpu(), JOINT_NAMES, device)
             else:
                 raise SystemExit(f"teacher '{tc.name}' has no checkpoint yet: train it first (issue 6)")
@@ -205,7 +208,9 @@ class Trainer:
                 mu = self.actor(a_obs)
                 std = self.actor.std.expand_as(mu)
                 dist = torch.distributions.Normal(mu, std)
-                act = dist.sample()
+                # Pure distillation visits the states of the policy the runtime will execute (the
+                # mean); PPO needs the sampled actions its surrogate scores.
+                act = mu if self.cfg.policy_gradient_coef == 0 else dist.sample()
                 val = self.critic(c_obs)
                 cmd, rec = self._context()
                 limp = action_ignored(self.env.unwrapped).to(self.device)   # this action will be ignored
@@ -307,7 +312,8 @@ class Trainer:
                 t_mb = {k: (m[idx], s) for k, (m, s) in teachers.items()}
                 ctx = {"command": flat["cmd"][idx], "recover": flat["rec"][idx], "acted": active}
                 distill, dlogs = self.distill(mu, self.actor.std, t_mb, ctx, gate, self.iteration)
-                loss = surrogate + ppo.value_loss_coef * value_loss - ppo.entropy_coef * entropy + distill
+                pg = self.cfg.policy_gradient_coef       # 0: pure distillation (DAgger)
+                loss = pg * (surrogate - ppo.entropy_coef * entropy) + ppo.value_loss_coef * value_loss + distill
                 self.opt.zero_grad()
                 loss.backward()
                 distributed.average_gradients(self.actor, self.critic)
