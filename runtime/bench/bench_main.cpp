@@ -26,66 +26,13 @@
 #include <vector>
 
 #include "action/action_processor.hpp"
+#include "allocation_counter.hpp"
 #include "common/policy_contract.hpp"
 #include "common/robot_config.hpp"
 #include "controller/controller.hpp"
 #include "loop/rate_loop.hpp"
 #include "observation/observation_builder.hpp"
 #include "policy/policy_runner.hpp"
-
-// --- allocation counting: this binary's global operator new/delete are replaced.
-// Counting is gated so start-up (YAML, session load) is not counted.
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocations{0};
-
-inline void note_alloc() {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-}
-void* counted_alloc(std::size_t size) {
-  note_alloc();
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void* counted_aligned_alloc(std::size_t size, std::align_val_t align) {
-  note_alloc();
-  const std::size_t a = static_cast<std::size_t>(align);
-  if (void* p = std::aligned_alloc(a, (size + a - 1) / a * a)) return p;
-  throw std::bad_alloc();
-}
-// Allocations made between construction and count().
-struct CountScope {
-  long start;
-  CountScope() : start(g_allocations.load()) { g_counting = true; }
-  ~CountScope() { g_counting = false; }
-  long count() const { return g_allocations.load() - start; }
-};
-}  // namespace
-
-void* operator new(std::size_t size) { return counted_alloc(size); }
-void* operator new[](std::size_t size) { return counted_alloc(size); }
-void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
-  try { return counted_alloc(size); } catch (...) { return nullptr; }
-}
-void* operator new[](std::size_t size, const std::nothrow_t&) noexcept {
-  try { return counted_alloc(size); } catch (...) { return nullptr; }
-}
-void* operator new(std::size_t size, std::align_val_t align) { return counted_aligned_alloc(size, align); }
-void* operator new[](std::size_t size, std::align_val_t align) { return counted_aligned_alloc(size, align); }
-void* operator new(std::size_t size, std::align_val_t align, const std::nothrow_t&) noexcept {
-  try { return counted_aligned_alloc(size, align); } catch (...) { return nullptr; }
-}
-void* operator new[](std::size_t size, std::align_val_t align, const std::nothrow_t&) noexcept {
-  try { return counted_aligned_alloc(size, align); } catch (...) { return nullptr; }
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
 
 namespace {
 using handoff::CommandVector;
@@ -317,7 +264,7 @@ int main(int argc, char** argv) {
     const size_t keep_obs = 64;
     seen_obs.reserve(keep_obs);
     while (static_cast<int>(policy_us.size()) < opt.iterations) {
-      const CountScope scope;
+      const handoff::bench::AllocationCount scope;
       const double us = tick();
       const long allocs = scope.count();
       const handoff::TickTelemetry& t = controller.telemetry();
@@ -358,7 +305,7 @@ int main(int argc, char** argv) {
     for (int i = 0; i < opt.iterations; ++i) {
       const std::vector<float>& obs = seen_obs[i % seen_obs.size()];
       std::copy(obs.begin(), obs.begin() + static_cast<std::ptrdiff_t>(in_dim), bare.input());
-      const CountScope scope;
+      const handoff::bench::AllocationCount scope;
       const Clock::time_point t0 = Clock::now();
       bare.run();
       const Clock::time_point t1 = Clock::now();
@@ -384,7 +331,7 @@ int main(int argc, char** argv) {
       direct_us.reserve(opt.iterations);
       for (int i = 0; i < opt.iterations + 200; ++i) {
         copy_state(bank[i % bank.size()], &state, time_ns);
-        const CountScope scope;
+        const handoff::bench::AllocationCount scope;
         const Clock::time_point t0 = Clock::now();
         const std::vector<float>& obs = obs_builder.build(state, command, last_action.data());
         std::copy(obs.begin(), obs.end(), input.begin());

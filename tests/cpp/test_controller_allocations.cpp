@@ -1,64 +1,42 @@
-// Counts heap allocations during steady-state Controller::update(). The global
-// operator new/delete of this test binary are replaced; counting is gated by a flag
-// so the rest of the suite is unaffected.
-#include <atomic>
-#include <cstdlib>
+// Counts heap allocations during steady-state Controller::update(). The test binary
+// links runtime/bench/allocation_counter.cpp (its global operator new/delete count
+// only inside an AllocationCount scope, so the rest of the suite is unaffected).
 #include <algorithm>
 #include <new>
+#include <vector>
 
+#include "bench/allocation_counter.hpp"
 #include "policy/policy_runner.hpp"
 #include "sim_bridge/diff_ik_arms.hpp"
 #include <filesystem>
 #include <mujoco/mujoco.h>
 #include "test_support.hpp"
 
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocations{0};
-
-void* counted_alloc(std::size_t size) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void* counted_aligned_alloc(std::size_t size, std::align_val_t align) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-  const std::size_t a = static_cast<std::size_t>(align);
-  if (void* p = std::aligned_alloc(a, (size + a - 1) / a * a)) return p;
-  throw std::bad_alloc();
-}
-
-struct CountScope {
-  CountScope() {
-    g_allocations = 0;
-    g_counting = true;
-  }
-  ~CountScope() { g_counting = false; }
-  long count() const { return g_allocations.load(); }
-};
-}  // namespace
-
-void* operator new(std::size_t size) { return counted_alloc(size); }
-void* operator new[](std::size_t size) { return counted_alloc(size); }
-void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
-  try { return counted_alloc(size); } catch (...) { return nullptr; }
-}
-void* operator new[](std::size_t size, const std::nothrow_t&) noexcept {
-  try { return counted_alloc(size); } catch (...) { return nullptr; }
-}
-void* operator new(std::size_t size, std::align_val_t align) { return counted_aligned_alloc(size, align); }
-void* operator new[](std::size_t size, std::align_val_t align) { return counted_aligned_alloc(size, align); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-
 namespace handoff {
 namespace {
+
+// The counter itself: every form of operator new counts, only inside a scope, scopes nest.
+TEST(AllocationCount, CountsEveryFormOfNewInsideScopesOnly) {
+  // volatile pointers: the compiler may not elide a new/delete pair it can see
+  int* volatile before = new int(1);                     // outside any scope: not counted
+  delete before;
+  bench::AllocationCount outer;
+  int* volatile one = new int(2);
+  double* volatile many = new double[8];
+  char* volatile nothrow = new (std::nothrow) char('x');
+  struct alignas(64) Wide { double v[8]; };
+  Wide* volatile wide = new Wide();
+  delete one;
+  delete[] many;
+  delete nothrow;
+  delete wide;
+  {
+    bench::AllocationCount inner;
+    std::vector<int> v(100);
+    EXPECT_EQ(inner.count(), 1);
+  }
+  EXPECT_EQ(outer.count(), 5);                           // the inner scope's vector included
+}
 
 // ONNX Runtime's Session::Run makes a few dozen small allocations of its own per
 // call (execution frame bookkeeping) that no session option removes. So: ticks
@@ -74,7 +52,7 @@ TEST(ControllerAllocations, SteadyStateUpdateDoesNotAllocate) {
   for (int i = 0; i < 3; ++i) bare.run();
   long ort_run_allocations = 0;
   {
-    CountScope scope;
+    bench::AllocationCount scope;
     bare.run();
     ort_run_allocations = scope.count();
   }
@@ -99,7 +77,7 @@ TEST(ControllerAllocations, SteadyStateUpdateDoesNotAllocate) {
 
   long tracker_tick_allocations = 0, policy_tick_allocations_max = 0, policy_runs = 0;
   for (int i = 0; i < 200; ++i) {
-    CountScope scope;
+    bench::AllocationCount scope;
     if (i % 25 == 0) controller.set_command(command, time_ns);
     tick();
     if (controller.telemetry().policy_ran) {
@@ -135,7 +113,7 @@ TEST(ControllerAllocations, DiffIkStepDoesNotAllocate) {
     const double left[3] = {0.5, 0.4, 0.3}, right[3] = {0.1, -0.2, -0.3};  // far: every call iterates
     ik.set_targets(left, right);
     ik.step(q.data());
-    CountScope scope;
+    bench::AllocationCount scope;
     for (int call = 0; call < 20; ++call) {
       q[12] += 0.001;  // the waist moves: the frozen joints are refreshed
       ik.step(q.data());
