@@ -27,6 +27,7 @@
 #include <optional>
 #include <string>
 
+#include "common/command_line.hpp"
 #include "common/policy_contract.hpp"
 #include "common/robot_config.hpp"
 #include "common/yaml_fields.hpp"
@@ -75,62 +76,28 @@ void print_usage(FILE* out) {
 }
 
 bool parse_args(int argc, char** argv, Options* options) {
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    auto value = [&](const char* name) -> const char* {
-      if (i + 1 >= argc) {
-        HLOG_ERR("%s needs a value", name);
-        return nullptr;
-      }
-      return argv[++i];
-    };
-    if (arg == "--config") {
-      const char* v = value("--config");
-      if (!v) return false;
-      options->config_path = v;
-    } else if (arg == "--policy") {
-      const char* v = value("--policy");
-      if (!v) return false;
-      options->policy_path = v;
-    } else if (arg == "--robot") {
-      const char* v = value("--robot");
-      if (!v) return false;
-      options->robot_path = v;
-    } else if (arg == "--lcm-url") {
-      const char* v = value("--lcm-url");
-      if (!v) return false;
-      options->lcm_url = v;
-    } else if (arg == "--duration") {
-      const char* v = value("--duration");
-      if (!v) return false;
-      char* end = nullptr;
-      options->duration_s = std::strtod(v, &end);
-      if (end == v || *end != '\0' || !(options->duration_s >= 0.0)) {
-        HLOG_ERR("--duration needs a non-negative number of seconds, got '%s'", v);
-        return false;
-      }
-    } else if (arg == "--latency-out") {
-      const char* v = value("--latency-out");
-      if (!v) return false;
-      options->latency_out = v;
-    } else if (arg == "--lockstep") {
-      options->lockstep = options->lockstep_flag = true;
-    } else if (arg == "--lockstep-command") {
-      options->lockstep_command = true;
-    } else if (arg == "--auto-start") {
-      options->auto_start = true;
-    } else if (arg == "--help" || arg == "-h") {
+  handoff::CommandLine line;
+  line.text("--config", &options->config_path)
+      .text("--policy", &options->policy_path)
+      .text("--robot", &options->robot_path)
+      .text("--lcm-url", &options->lcm_url)
+      .number("--duration", &options->duration_s, 0.0)
+      .text("--latency-out", &options->latency_out)
+      .flag("--lockstep", &options->lockstep_flag)
+      .flag("--lockstep-command", &options->lockstep_command)
+      .flag("--auto-start", &options->auto_start)
+      .required("--config");
+  switch (line.parse(argc, argv)) {
+    case handoff::CommandLine::Result::kHelp:
       print_usage(stdout);
       std::exit(0);
-    } else {
-      HLOG_ERR("unknown argument '%s'", arg.c_str());
+    case handoff::CommandLine::Result::kError:
+      HLOG_ERR("%s", line.error().c_str());
       return false;
-    }
+    case handoff::CommandLine::Result::kOk:
+      break;
   }
-  if (options->config_path.empty()) {
-    HLOG_ERR("--config is required");
-    return false;
-  }
+  options->lockstep = options->lockstep_flag;   // else the config file decides (main)
   return true;
 }
 

@@ -27,6 +27,7 @@
 
 #include "action/action_processor.hpp"
 #include "allocation_counter.hpp"
+#include "common/command_line.hpp"
 #include "common/policy_contract.hpp"
 #include "common/robot_config.hpp"
 #include "controller/controller.hpp"
@@ -171,25 +172,24 @@ struct Options {
 
 Options parse(int argc, char** argv) {
   Options o;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) usage(("missing value for " + a).c_str());
-      return argv[++i];
-    };
-    if (a == "--policy") o.policy = value();
-    else if (a == "--robot") o.robot = value();
-    else if (a == "--controller") o.controller = value();
-    else if (a == "--json") o.json = value();
-    else if (a == "--iterations") o.iterations = std::stoi(value());
-    else if (a == "--jitter-seconds") o.jitter_seconds = std::stod(value());
-    else if (a == "--cpu") o.cpu = std::stoi(value());
-    else if (a == "--rt-priority") o.rt_priority = std::stoi(value());
-    else if (a == "-h" || a == "--help") usage("help");
-    else usage(("unknown argument " + a).c_str());
+  handoff::CommandLine line;
+  line.text("--policy", &o.policy)
+      .text("--robot", &o.robot)
+      .text("--controller", &o.controller)
+      .text("--json", &o.json)
+      .integer("--iterations", &o.iterations, 100)
+      .number("--jitter-seconds", &o.jitter_seconds, 0.0)
+      .integer("--cpu", &o.cpu, -2)
+      .integer("--rt-priority", &o.rt_priority, 0, 99)
+      .required("--policy");
+  switch (line.parse(argc, argv)) {
+    case handoff::CommandLine::Result::kHelp:
+      usage("help");
+    case handoff::CommandLine::Result::kError:
+      usage(line.error().c_str());
+    case handoff::CommandLine::Result::kOk:
+      break;
   }
-  if (o.policy.empty()) usage("--policy is required");
-  if (o.iterations < 100) usage("--iterations must be >= 100");
   return o;
 }
 

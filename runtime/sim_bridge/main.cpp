@@ -43,6 +43,7 @@
 #include <string>
 #include <thread>
 
+#include "common/command_line.hpp"
 #include "common/robot_config.hpp"
 #include "common/yaml_fields.hpp"
 #include "loop/rate_loop.hpp"
@@ -94,88 +95,45 @@ void print_usage(FILE* out) {
                "  Generate the scene with: python -m handoff_tools.sim.scene --robot ROBOT_YAML --out SCENE_XML\n");
 }
 
-bool parse_number(const char* name, const char* text, double* out) {
-  char* end = nullptr;
-  *out = std::strtod(text, &end);
-  if (end == text || *end != '\0' || !std::isfinite(*out)) {
-    std::fprintf(stderr, "[sim-bridge] %s needs a number, got '%s'\n", name, text);
-    return false;
-  }
-  return true;
-}
-
 bool parse_args(int argc, char** argv, Options* options) {
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    const bool has_value = i + 1 < argc;
-    auto need_value = [&]() {
-      if (!has_value) std::fprintf(stderr, "[sim-bridge] %s needs a value\n", arg.c_str());
-      return has_value;
-    };
-    if (arg == "--scene") {
-      if (!need_value()) return false;
-      options->scene_path = argv[++i];
-    } else if (arg == "--robot") {
-      if (!need_value()) return false;
-      options->robot_path = argv[++i];
-    } else if (arg == "--config") {
-      if (!need_value()) return false;
-      options->config_path = argv[++i];
-    } else if (arg == "--transport") {
-      if (!need_value()) return false;
-      options->transport = argv[++i];
-      if (options->transport != "lcm" && options->transport != "dds") {
-        std::fprintf(stderr, "[sim-bridge] --transport must be lcm or dds, got '%s'\n", options->transport.c_str());
-        return false;
-      }
-    } else if (arg == "--lcm-url") {
-      if (!need_value()) return false;
-      options->lcm_url = argv[++i];
-    } else if (arg == "--physics-hz") {
-      if (!need_value() || !parse_number("--physics-hz", argv[++i], &options->physics_hz)) return false;
-    } else if (arg == "--duration") {
-      if (!need_value() || !parse_number("--duration", argv[++i], &options->duration_s)) return false;
-    } else if (arg == "--height-offset") {
-      if (!need_value() || !parse_number("--height-offset", argv[++i], &options->height_offset)) return false;
-    } else if (arg == "--command-timeout-ms") {
-      if (!need_value() || !parse_number("--command-timeout-ms", argv[++i], &options->command_timeout_ms)) return false;
-    } else if (arg == "--reply-timeout") {
-      if (!need_value() || !parse_number("--reply-timeout", argv[++i], &options->reply_timeout_s)) return false;
-    } else if (arg == "--drop-rate") {
-      if (!need_value() || !parse_number("--drop-rate", argv[++i], &options->drop_rate)) return false;
-      if (options->drop_rate < 0.0 || options->drop_rate >= 1.0) {
-        std::fprintf(stderr, "[sim-bridge] --drop-rate must be in [0, 1)\n");
-        return false;
-      }
-    } else if (arg == "--delay-ms") {
-      if (!need_value() || !parse_number("--delay-ms", argv[++i], &options->delay_ms)) return false;
-      if (options->delay_ms < 0.0 || options->delay_ms > 1000.0) {
-        std::fprintf(stderr, "[sim-bridge] --delay-ms must be in [0, 1000]\n");
-        return false;
-      }
-    } else if (arg == "--seed") {
-      double seed = 0.0;
-      if (!need_value() || !parse_number("--seed", argv[++i], &seed)) return false;
-      options->seed = static_cast<uint64_t>(seed);
-    } else if (arg == "--nan-at" || arg == "--corrupt-crc-at" || arg == "--controller-loss-ms") {
-      double* out = arg == "--nan-at" ? &options->nan_at_s
-                    : arg == "--corrupt-crc-at" ? &options->corrupt_crc_at_s : &options->controller_loss_ms;
-      if (!need_value() || !parse_number(arg.c_str(), argv[++i], out)) return false;
-    } else if (arg == "--nan-count" || arg == "--corrupt-crc-count") {
-      double count = 0.0;
-      if (!need_value() || !parse_number(arg.c_str(), argv[++i], &count)) return false;
-      (arg == "--nan-count" ? options->nan_count : options->corrupt_crc_count) = static_cast<int>(count);
-    } else if (arg == "--lockstep") {
-      options->lockstep = true;
-    } else if (arg == "--band") {
-      options->band = true;
-    } else if (arg == "--help" || arg == "-h") {
+  handoff::CommandLine line;
+  int64_t seed = static_cast<int64_t>(options->seed);
+  line.text("--scene", &options->scene_path)
+      .text("--robot", &options->robot_path)
+      .text("--config", &options->config_path)
+      .choice("--transport", &options->transport, {"lcm", "dds"})
+      .text("--lcm-url", &options->lcm_url)
+      .number("--physics-hz", &options->physics_hz, 1.0)
+      .number("--duration", &options->duration_s, 0.0)
+      .number("--height-offset", &options->height_offset)
+      .number("--command-timeout-ms", &options->command_timeout_ms, 0.0)
+      .number("--reply-timeout", &options->reply_timeout_s, 0.0)
+      .number("--drop-rate", &options->drop_rate, 0.0, 1.0)
+      .number("--delay-ms", &options->delay_ms, 0.0, 1000.0)
+      .integer("--seed", &seed, 0)
+      .number("--nan-at", &options->nan_at_s)
+      .number("--corrupt-crc-at", &options->corrupt_crc_at_s)
+      .number("--controller-loss-ms", &options->controller_loss_ms, 0.0)
+      .integer("--nan-count", &options->nan_count, 0)
+      .integer("--corrupt-crc-count", &options->corrupt_crc_count, 0)
+      .flag("--lockstep", &options->lockstep)
+      .flag("--band", &options->band)
+      .required("--scene")
+      .required("--robot");
+  switch (line.parse(argc, argv)) {
+    case handoff::CommandLine::Result::kHelp:
       print_usage(stdout);
       std::exit(0);
-    } else {
-      std::fprintf(stderr, "[sim-bridge] unknown argument '%s'\n", arg.c_str());
+    case handoff::CommandLine::Result::kError:
+      std::fprintf(stderr, "[sim-bridge] %s\n", line.error().c_str());
       return false;
-    }
+    case handoff::CommandLine::Result::kOk:
+      break;
+  }
+  options->seed = static_cast<uint64_t>(seed);
+  if (options->drop_rate >= 1.0) {   // every message dropped is no simulation
+    std::fprintf(stderr, "[sim-bridge] --drop-rate must be in [0, 1)\n");
+    return false;
   }
   if (options->corrupt_crc_count > 0 && options->transport != "dds") {
     std::fprintf(stderr, "[sim-bridge] --corrupt-crc-at needs --transport dds (LCM messages have no CRC)\n");
