@@ -25,9 +25,12 @@ def test_ppo_defaults_are_appendix_c5():
 @pytest.mark.slow
 def test_h100_script_cpu_twin(tmp_path):
     env = dict(os.environ, CUDA_VISIBLE_DEVICES="", WANDB_MODE="disabled", HANDOFF_DEVICE="cpu",
-               HANDOFF_NUM_ENVS="16", PYTHON=sys.executable)
-    proc = subprocess.run([str(ROOT / "training" / "scripts" / "h100_student.sh"), str(tmp_path), "2"],
-                          env=env, capture_output=True, text=True, timeout=300)
+               HANDOFF_NUM_ENVS="16", HANDOFF_EVAL="smoke", PYTHON=sys.executable)
+    script = str(ROOT / "training" / "scripts" / "h100_student.sh")
+    bad = subprocess.run([script, str(tmp_path / "bad"), "2"], env=dict(env, HANDOFF_RECIPE="fast"),
+                         capture_output=True, text=True, timeout=30)
+    assert bad.returncode == 2 and "HANDOFF_RECIPE must be dagger or paper" in bad.stderr
+    proc = subprocess.run([script, str(tmp_path), "2"], env=env, capture_output=True, text=True, timeout=480)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     log = (tmp_path / "train.log").read_text()
     assert "[train] it 2/2" in log and "env-steps/s" in log and "ETA" in log
@@ -38,3 +41,13 @@ def test_h100_script_cpu_twin(tmp_path):
     assert "OK: contract matches robot" in (tmp_path / "inspect.txt").read_text()
     summary = json.loads((run / "summary.json").read_text())
     assert summary["kl_body"] > 0 and summary["coef_body"] == pytest.approx(0.4, abs=1e-3)
+    # the default recipe: the walker on all 29 dims, pure distillation
+    assert summary["kl_arm"] > 0 and summary["coef_arm"] == pytest.approx(0.1, abs=1e-3)
+    cfg = json.loads((run / "train_cfg.json").read_text())
+    assert cfg["distill"] == "walker-whole-body" and cfg["policy_gradient_coef"] == 0.0
+    # evaluated beside the committed baseline
+    velocity = json.loads((tmp_path / "eval" / "velocity.json").read_text())
+    assert len(velocity["points"]) == 6 and velocity["adapter"] == "none"
+    assert json.loads((tmp_path / "eval" / "workspace.json").read_text())["trials"] == 4
+    report = (tmp_path / "report.txt").read_text() + "".join(p.read_text() for p in (tmp_path / "eval").glob("*.md"))
+    assert "holosoma-g1-walk + IK | 0.22" in report
