@@ -125,3 +125,22 @@ def test_cli_flags_set_pure_distillation_and_a_fixed_learning_rate():
     plain, _ = _apply_run_options(TrainCfg(), parser.parse_args(["train", "student", "--device", "cpu",
                                                                   "--out", "x"]))
     assert plain.policy_gradient_coef == 1.0 and plain.ppo.schedule == "adaptive"
+
+
+def test_resume_takes_a_fixed_learning_rate_from_the_run_and_an_adaptive_one_from_the_checkpoint(tmp_path):
+    """`--resume --learning-rate 3e-4` lowers a fixed rate; the adaptive schedule continues."""
+    from dataclasses import replace
+
+    src = bare_trainer()
+    path = tmp_path / "model_7.pt"
+    torch.save({"actor": src.actor.state_dict(), "critic": src.critic.state_dict(),
+                "optimizer": src.opt.state_dict(), "iter": 7, "lr": 1e-3}, path)
+    fixed = bare_trainer()
+    fixed.cfg = replace(fixed.cfg, ppo=replace(fixed.cfg.ppo, schedule="fixed", learning_rate=3e-4))
+    fixed.load(path)
+    assert fixed.iteration == 7 and fixed.lr == 3e-4
+    assert all(g["lr"] == 3e-4 for g in fixed.opt.param_groups)
+    adaptive = bare_trainer()
+    adaptive.cfg = replace(adaptive.cfg, ppo=replace(adaptive.cfg.ppo, schedule="adaptive", learning_rate=5e-3))
+    adaptive.load(path)
+    assert adaptive.lr == 1e-3 and all(g["lr"] == 1e-3 for g in adaptive.opt.param_groups)

@@ -178,8 +178,13 @@ class Trainer:
         self.actor.load_state_dict(data["actor"])
         self.critic.load_state_dict(data["critic"])
         self.opt.load_state_dict(data["optimizer"])
-        self.iteration, self.lr = data["iter"], data.get("lr", self.lr)
-        print(f"[train] resumed from {ckpt} (iteration {self.iteration})", flush=True)
+        self.iteration = data["iter"]
+        # The adaptive schedule continues where it stopped; a fixed rate is the run's own setting,
+        # so a resumed run can lower it (`--resume --learning-rate 3e-4`).
+        self.lr = data.get("lr", self.lr) if self.cfg.ppo.schedule == "adaptive" else self.cfg.ppo.learning_rate
+        for group in self.opt.param_groups:
+            group["lr"] = self.lr
+        print(f"[train] resumed from {ckpt} (iteration {self.iteration}, lr {self.lr:.2e})", flush=True)
 
     # -------------------------------------------------------------- rollout
     def _context(self):
