@@ -13,10 +13,13 @@ from handoff_tools.policy.contract import ContractError
 
 POLICY_DIR = CONFIG_DIR / "policies"
 
-# name -> contract file (relative to config/policies/)
+# name -> contract file (relative to config/policies/): a YAML contract, or an ONNX file that
+# carries its contract in its metadata (`handoff export`)
 REGISTRY: dict[str, str] = {
     "holosoma-g1-walk": "holosoma_g1_walk.yaml",
     "handoff-student-template": "handoff_student.template.yaml",
+    # the holosoma walker distilled into the HANDOFF student on CPU (results/training/cpu_demo3/)
+    "handoff-student-cpu-demo": "handoff_student_cpu_demo.onnx",
 }
 
 
