@@ -144,3 +144,18 @@ def test_resume_takes_a_fixed_learning_rate_from_the_run_and_an_adaptive_one_fro
     adaptive.cfg = replace(adaptive.cfg, ppo=replace(adaptive.cfg.ppo, schedule="adaptive", learning_rate=5e-3))
     adaptive.load(path)
     assert adaptive.lr == 1e-3 and all(g["lr"] == 1e-3 for g in adaptive.opt.param_groups)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["train", "teacher-loco", "--pure-distill"], "--pure-distill distils teachers into the student"),
+    (["train", "teacher-wbc", "--pure-distill"], "--pure-distill distils teachers into the student"),
+    (["train", "teacher-recovery", "--learning-rate", "1e-4"], "--learning-rate applies to student"),
+])
+def test_cli_refuses_options_the_task_would_ignore(argv, message, tmp_path, capsys):
+    from handoff_training.cli import add_parsers
+    parser = argparse.ArgumentParser()
+    add_parsers(parser.add_subparsers())
+    args = parser.parse_args([*argv, "--device", "cpu", "--out", str(tmp_path / "run")])
+    assert args.func(args) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()          # refused before anything was built or written

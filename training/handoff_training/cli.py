@@ -82,11 +82,19 @@ def cmd_train(args: argparse.Namespace) -> int:
     if args.gpus > 1 and int(os.environ.get("WORLD_SIZE", "1")) <= 1:
         return _relaunch_data_parallel(args)
     from handoff_training.rl.config import TrainCfg
+    from handoff_training.rl.teacher_runner import TEACHER_TASKS
     from handoff_training.rl.trainer import Trainer
 
+    # options that would otherwise be silently ignored by the task
+    if getattr(args, "pure_distill", False) and (args.task in TEACHER_TASKS or args.task == "teacher-wbc"):
+        print(f"error: --pure-distill distils teachers into the student; {args.task} has no teacher", file=sys.stderr)
+        return 2
+    if getattr(args, "learning_rate", None) and args.task in TEACHER_TASKS:
+        print(f"error: --learning-rate applies to student, teacher-wbc and the ablation rows; {args.task} trains "
+              "with rsl-rl's runner config", file=sys.stderr)
+        return 2
     if args.task == "teacher-wbc":   # PPO on the WBC motion-tracking task (tasks/wbc_env.py)
         return _train_wbc(args)
-    from handoff_training.rl.teacher_runner import TEACHER_TASKS
     if args.task in TEACHER_TASKS:   # rsl-rl runner (+ AMP for teacher-recovery)
         from handoff_training.rl.teacher_runner import train_teacher
         device = _select_device(args)
