@@ -3,6 +3,7 @@
 #include <set>
 #include <string>
 
+#include "controller_fixture.hpp"
 #include "test_support.hpp"
 
 namespace handoff {
@@ -10,38 +11,7 @@ namespace {
 
 constexpr int64_t kPeriodNs = 2'000'000;  // 500 Hz
 
-class ControllerTest : public ::testing::Test {
- protected:
-  void SetUp() override {
-    test::ensure_site_packages();
-    robot = RobotConfig::load(test::robot_yaml());
-    contract = PolicyContract::load(test::holosoma_yaml());
-    config = ControllerConfig::load(test::source_path("config/runtime/sim.yaml"));
-    config.stand_up_duration_s = 0.1;  // 50 ticks
-    state = test::standing_state(robot);
-  }
-  // One tick of a "robot" that holds its pose; the state is fresh.
-  const JointCommand& tick() {
-    time_ns += kPeriodNs;
-    state.time_ns = time_ns;
-    ++state.tick;
-    return controller.update(time_ns, kPeriodNs, state);
-  }
-  void start_and_reach_policy() {
-    controller.configure(robot, contract, config);
-    controller.activate(time_ns);
-    tick();
-    controller.request(OperatorRequest::kStart, time_ns);
-    for (int i = 0; i < 200 && controller.mode() != SafetyMode::kPolicy; ++i) tick();
-    ASSERT_EQ(controller.mode(), SafetyMode::kPolicy);
-  }
-  RobotConfig robot;
-  PolicyContract contract;
-  ControllerConfig config;
-  RobotState state;
-  Controller controller;
-  int64_t time_ns = 1'000'000'000;
-};
+class ControllerTest : public test::ControllerFixture {};
 
 TEST_F(ControllerTest, EndToEndWithHolosomaPolicy) {
   controller.configure(robot, contract, config);

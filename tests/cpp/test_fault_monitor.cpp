@@ -7,6 +7,7 @@
 
 #include "safety/fault_monitor.hpp"
 #include "safety/remote_map.hpp"
+#include "controller_fixture.hpp"
 #include "test_support.hpp"
 #if HANDOFF_WITH_DDS
 #include "transport/dds/dds_conversions.hpp"
@@ -223,45 +224,13 @@ TEST_F(FaultMonitorTest, LinkReportedFaultsAreOneShot) {
 
 // --- reactions through the Controller ------------------------------------------------
 
-class FaultReactionTest : public ::testing::Test {
+class FaultReactionTest : public test::ControllerFixture {
  protected:
-  void SetUp() override {
-    test::ensure_site_packages();
-    robot = RobotConfig::load(test::robot_yaml());
-    contract = PolicyContract::load(test::holosoma_yaml());
-    config = ControllerConfig::load(test::source_path("config/runtime/sim.yaml"));
-    config.stand_up_duration_s = 0.1;
-    state = test::standing_state(robot);
-  }
-  const JointCommand& tick() {
-    time_ns += kPeriodNs;
-    state.time_ns = time_ns;
-    ++state.tick;
-    return controller.update(time_ns, kPeriodNs, state);
-  }
+  // In POLICY with the start-up events already read.
   void reach_policy() {
-    controller.configure(robot, contract, config);
-    controller.activate(time_ns);
-    tick();
-    controller.request(OperatorRequest::kStart, time_ns);
-    for (int i = 0; i < 200 && controller.mode() != SafetyMode::kPolicy; ++i) tick();
-    ASSERT_EQ(controller.mode(), SafetyMode::kPolicy);
-    SafetyEvent e;
-    while (controller.pop_event(&e)) {
-    }
+    start_and_reach_policy();
+    events();
   }
-  std::vector<SafetyEvent> events() {
-    std::vector<SafetyEvent> out;
-    SafetyEvent e;
-    while (controller.pop_event(&e)) out.push_back(e);
-    return out;
-  }
-  RobotConfig robot;
-  PolicyContract contract;
-  ControllerConfig config;
-  RobotState state;
-  Controller controller;
-  int64_t time_ns = 1'000'000'000;
 };
 
 TEST_F(FaultReactionTest, PlannerStopsKeepsThePolicyOnTheHoldCommandByDefault) {
