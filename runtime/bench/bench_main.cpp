@@ -8,7 +8,6 @@
 // Figures are printed, never asserted: a busy machine should give worse numbers,
 // not a failing build.
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -16,7 +15,6 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
-#include <new>
 #include <pthread.h>
 #include <sched.h>
 #include <unistd.h>

@@ -5,7 +5,6 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <memory>
 #include <utility>
 
 namespace handoff {
@@ -19,6 +18,21 @@ std::string shortest(double x) {
 std::string range_text(const std::string& min, const std::string& max, bool has_min, bool has_max) {
   if (has_min && has_max) return "must be in [" + min + ", " + max + "]";
   return has_min ? "must be >= " + min : "must be <= " + max;
+}
+// A whole number in [min, max]; has_min / has_max: whether that bound is the caller's own.
+std::optional<std::string> parse_whole(const char* v, int64_t min, int64_t max, bool has_min, bool has_max,
+                                       int64_t* out) {
+  char* end = nullptr;
+  errno = 0;
+  const long long x = std::strtoll(v, &end, 10);
+  if (end == v || *end != '\0' || errno == ERANGE) return std::string("needs a whole number, got '") + v + "'";
+  if (x < min || x > max) {
+    // past a bound the caller did not set is past the destination type's range
+    if ((x < min && !has_min) || (x > max && !has_max)) return std::string("is out of range, got ") + v;
+    return range_text(std::to_string(min), std::to_string(max), has_min, has_max) + ", got " + v;
+  }
+  *out = x;
+  return std::nullopt;
 }
 }  // namespace
 
@@ -68,36 +82,20 @@ CommandLine& CommandLine::number(std::string name, double* out, double min, doub
 }
 
 CommandLine& CommandLine::integer(std::string name, int64_t* out, int64_t min, int64_t max) {
-  return add(std::move(name), true, [out, min, max](const char* v) -> std::optional<std::string> {
-    char* end = nullptr;
-    errno = 0;
-    const long long x = std::strtoll(v, &end, 10);
-    if (end == v || *end != '\0' || errno == ERANGE) return std::string("needs a whole number, got '") + v + "'";
-    if (x < min || x > max) {
-      return range_text(std::to_string(min), std::to_string(max), min != std::numeric_limits<int64_t>::min(),
-                        max != std::numeric_limits<int64_t>::max()) + ", got " + v;
-    }
-    *out = x;
-    return std::nullopt;
+  constexpr int64_t kLow = std::numeric_limits<int64_t>::min(), kHigh = std::numeric_limits<int64_t>::max();
+  return add(std::move(name), true, [out, min, max](const char* v) {
+    return parse_whole(v, min, max, min != kLow, max != kHigh, out);
   });
 }
 
 CommandLine& CommandLine::integer(std::string name, int* out, int min, int max) {
-  // an unset bound stays unset in the message; values past int's range are still refused
-  constexpr int64_t kLow = std::numeric_limits<int64_t>::min(), kHigh = std::numeric_limits<int64_t>::max();
-  auto wide = std::make_shared<int64_t>(0);
-  integer(std::move(name), wide.get(), min == std::numeric_limits<int>::min() ? kLow : min,
-          max == std::numeric_limits<int>::max() ? kHigh : max);
-  auto store = options_.back().store;
-  options_.back().store = [out, wide, store](const char* v) -> std::optional<std::string> {
-    if (auto err = store(v)) return err;
-    if (*wide < std::numeric_limits<int>::min() || *wide > std::numeric_limits<int>::max()) {
-      return std::string("is out of range, got ") + v;
-    }
-    *out = static_cast<int>(*wide);
-    return std::nullopt;
-  };
-  return *this;
+  return add(std::move(name), true, [out, min, max](const char* v) {
+    int64_t wide = 0;
+    auto err = parse_whole(v, min, max, min != std::numeric_limits<int>::min(), max != std::numeric_limits<int>::max(),
+                           &wide);
+    if (!err) *out = static_cast<int>(wide);   // in [min, max], so it fits
+    return err;
+  });
 }
 
 CommandLine& CommandLine::flag(std::string name, bool* out) {

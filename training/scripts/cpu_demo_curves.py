@@ -38,7 +38,10 @@ def main(run: str, out: str, sweep_csv: str | None = None) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    sweep = list(csv.DictReader(open(sweep_csv))) if sweep_csv else []
+    sweep = []
+    if sweep_csv:
+        with open(sweep_csv, newline="") as f:
+            sweep = list(csv.DictReader(f))
     fig, axes = plt.subplots(1, 4 if sweep else 3, figsize=(16 if sweep else 12, 3.2))
     it = [r["iteration"] for r in table]
     panels = ((("kl_body", "body"), ("kl_arm", "arm")), (("error_vel_xy", None),), (("reward_per_step", None),))

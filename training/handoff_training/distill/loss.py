@@ -10,7 +10,7 @@ sample mask from a channel, a cosine-annealed coefficient). Adding a teacher = o
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import torch
 
@@ -97,20 +97,15 @@ def walker_distillation_cfg(num_updates: int = 60_000) -> DistillationCfg:
 
 
 def walker_whole_body_distillation_cfg(num_updates: int = 60_000) -> DistillationCfg:
-    """The external walker supervises all 29 dims: the body slice as the locomotion teacher and,
-    standing in for the WBC teacher it replaces in `walker`, the arm slice with the paper's arm
-    coefficients. Why: the walker's body output depends on its arm-joint observations and runs
-    off once they leave its training range (results/holosoma_ik/diagnosis), which unsupervised
-    student arms do - its body labels then pull the student the wrong way."""
-    not_recovering = dict(mask_channel="recover", mask_complement=True)
-    return DistillationCfg(
-        teachers=(TeacherCfg("loco"),),
-        channels=(recover_channel(),),
-        terms=(KLTermCfg("body", BODY_SLICE, (TeacherWeight("loco"),),
-                         CosineScheduleCfg(0.4, 0.2, num_updates), **not_recovering),
-               KLTermCfg("arm", ARM_SLICE, (TeacherWeight("loco"),),
-                         CosineScheduleCfg(0.1, 0.05, num_updates), **not_recovering)),
-    )
+    """`walker` plus the arm slice: the walker supervises all 29 dims, standing in on the arms for
+    the WBC teacher with the paper's arm coefficients. Why: the walker's body output depends on its
+    arm-joint observations and runs off once they leave its training range
+    (results/holosoma_ik/diagnosis), which unsupervised student arms do - its body labels then pull
+    the student the wrong way."""
+    body_only = walker_distillation_cfg(num_updates)
+    arm = KLTermCfg("arm", ARM_SLICE, (TeacherWeight("loco"),), CosineScheduleCfg(0.1, 0.05, num_updates),
+                    mask_channel="recover", mask_complement=True)
+    return replace(body_only, teachers=(TeacherCfg("loco"),), terms=(*body_only.terms, arm))
 
 
 @dataclass
