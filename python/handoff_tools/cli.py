@@ -6,6 +6,7 @@
   handoff log report FILE.lcmlog [--out report.json]   recompute a run report from a log
   handoff log summary|plot FILE.lcmlog     latency, overruns, drops, faults; velocity/timing plots
   handoff eval velocity|workspace|report|throughput ...   the paper's evaluation protocol
+  handoff plan "INSTRUCTION" [--json]      the planner's atomic tasks for an instruction
 """
 
 from __future__ import annotations
@@ -160,6 +161,7 @@ def build_parser() -> argparse.ArgumentParser:
     sys.path.append(str(REPO_ROOT / "training"))  # handoff train / export (training/handoff_training/cli.py)
     __import__("handoff_training.cli", fromlist=["cli"]).add_parsers(sub)
     __import__("handoff_tools.eval.cli", fromlist=["cli"]).add_eval_parser(sub)  # handoff eval ...
+    __import__("handoff_tools.planner.cli", fromlist=["cli"]).add_plan_parser(sub)  # handoff plan ...
     return parser
 
 
@@ -181,6 +183,8 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     if args.subcommand == "eval":
         return __import__("handoff_tools.eval.cli", fromlist=["cli"]).cmd_eval(args)
+    if args.subcommand == "plan":
+        return args.plan_func(args)
     return 2
 
 

@@ -1,0 +1,6 @@
+"""The agentic planner (paper Fig. 3, issue 13): instruction -> atomic tasks -> 10-D commands.
+
+reasoner (grammar + LLM fallback) -> perception (head RGB-D camera, detector, back-projection
+into the pelvis frame) -> waypoint tracker (vx, vy, wz) and skill selector (z, pL, pR).
+See docs/planner.md.
+"""
