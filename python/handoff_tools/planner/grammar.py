@@ -78,7 +78,7 @@ _POLITE_RE = re.compile(r"^(?:(?:hey\s+)?robot,?\s+|please,?\s+|(?:could|can|wou
 _TRAILING_RE = re.compile(r"(?:\s+(?:please|for\s+me|now|thanks|thank\s+you))+$")
 _SPLIT_RE = re.compile(r"\s*(?:[.;!?]+|,\s*(?:and\s+)?then\b|,\s*and\b|,|\band\s+then\b|\bthen\b|\bafter\s+that\b|"
                        r"\bafterwards\b|\band\b)\s*")
-_ARTICLES = {"the", "a", "an", "that", "this", "those", "these", "your", "my", "some", "one"}
+ARTICLES = {"the", "a", "an", "that", "this", "those", "these", "your", "my", "some", "one"}
 _ALL_PRONOUNS = {"them", "both", "both of them", "all of them"}
 _PRONOUNS = {"it", "that", "this", "this one", "that one", "the object", "the thing"} | _ALL_PRONOUNS
 # Words that never belong inside an object or target phrase: their presence means the clause
@@ -86,7 +86,7 @@ _PRONOUNS = {"it", "that", "this", "this one", "that one", "the object", "the th
 _RESERVED = {"to", "on", "onto", "in", "into", "with", "from", "off", "then", "and", "hand", "hands", "pick", "put",
              "place", "drop", "walk", "go", "grab", "take", "carry", "bring", "up", "down", "please", "gripper", "it",
              "them", "towards", "toward", "at", "by", "using", "of"}
-_TARGET_SYNONYMS = {"desk": "table", "counter": "table", "workbench": "table", "countertop": "table",
+TARGET_SYNONYMS = {"desk": "table", "counter": "table", "workbench": "table", "countertop": "table",
                     "rack": "shelf", "shelves": "shelf", "bookshelf": "shelf", "shelving": "shelf",
                     "basket": "bin", "bucket": "bin", "container": "bin", "crate": "bin", "trashcan": "bin",
                     "trash can": "bin", "trash bin": "bin", "dustbin": "bin", "wastebasket": "bin"}
@@ -107,7 +107,7 @@ def normalise(text: str) -> str:
 def noun_phrase(text: str, what: str) -> str:
     """`the big red box` -> `big red box`; refuses phrases that carry verbs or prepositions."""
     words = text.split()
-    while words and words[0] in _ARTICLES:
+    while words and words[0] in ARTICLES:
         words = words[1:]
     phrase = " ".join(words)
     if not words or len(words) > _MAX_PHRASE_WORDS or not re.fullmatch(r"[a-z0-9][a-z0-9 \-]*", phrase) \
@@ -119,7 +119,7 @@ def noun_phrase(text: str, what: str) -> str:
 def target_phrase(text: str) -> str:
     """A place or go-to target with the canonical receptacle noun (desk -> table)."""
     phrase = noun_phrase(text, "target")
-    for synonym, canonical in sorted(_TARGET_SYNONYMS.items(), key=lambda kv: -len(kv[0])):
+    for synonym, canonical in sorted(TARGET_SYNONYMS.items(), key=lambda kv: -len(kv[0])):
         if phrase == synonym or phrase.endswith(" " + synonym):
             return phrase[: len(phrase) - len(synonym)] + canonical
     return phrase
