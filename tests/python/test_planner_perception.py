@@ -101,7 +101,6 @@ def test_pixels_back_project_onto_ray_cast_surfaces(scene):
     model, data, frame, _, _ = scene
     cam = model.camera(HEAD_CAMERA).id
     cam_rot = data.cam_xmat[cam].reshape(3, 3)
-    pelvis = model.body("pelvis").id
     checked = 0
     for v in range(5, 185, 30):
         for u in range(7, 320, 45):
@@ -119,7 +118,6 @@ def test_pixels_back_project_onto_ray_cast_surfaces(scene):
             assert frame.segmentation[v, u] == geom[0]
             checked += 1
     assert checked >= 20
-    assert pelvis >= 0
 
 
 @pytest.mark.parametrize("query, body, half", [("red box", "red_box", RED_HALF), ("the blue box", "box_b", BLUE_HALF)])
@@ -152,9 +150,8 @@ def test_labels_queries_and_misses(scene):
     detector = SegmentationDetector(model)
     labels = {obj.name: obj.words for obj in detector.objects}
     assert labels["box_b"] == {"box", "b", "blue"} and labels["red_box"] == {"red", "box"}
-    assert labels["table"] == {"table", "brown"} or "table" in labels["table"]
-    assert [d.label for d in detector.detect(frame, "box")] == ["box_b", "red_box"] or \
-        {d.label for d in detector.detect(frame, "box")} == {"box_b", "red_box"}
+    assert labels["table"] == {"table", "brown"}
+    assert [d.label for d in detector.detect(frame, "box")] == ["box_b", "red_box"]    # no exact match: larger first
     assert detector.detect(frame, "desk")[0].label == "table"          # target synonyms apply
     assert detector.detect(frame, "green ball") == []
     assert colour_name([0.9, 0.1, 0.1, 1]) == "red" and words("The Trash-Bin") == {"trash", "bin"}
@@ -177,3 +174,11 @@ def test_perception_tick(scene):
             perception.look(data, joints, "green ball")      # not in the scene
         with pytest.raises(PerceptionError, match="'yellow box' is not in view"):
             perception.look(data, joints, "yellow box")      # in the scene, behind the robot
+
+
+def test_a_scene_without_the_camera_is_refused(scene):
+    model, _, _, _, _ = scene
+    with pytest.raises(PerceptionError, match="no camera 'wrist_cam'"):
+        HeadCamera(model, HeadCameraConfig(name="wrist_cam"))
+    with pytest.raises(PerceptionError, match="no camera 'wrist_cam'"):
+        CameraChain(model, "wrist_cam")

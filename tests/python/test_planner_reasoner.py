@@ -54,7 +54,7 @@ def test_pick(text, obj, hand, squat, source):
     ("Put down the box on the desk", "table"),
     ("set the box down on top of the rack", "shelf"),
     ("place the box inside the basket", "bin"),
-    ("leave the box next to the blue bucket", "blue bucket".replace("bucket", "bin")),
+    ("leave the box next to the blue bucket", "blue bin"),
 ])
 def test_place_inserts_the_pick(text, target):
     assert parse_instruction(text) == [Pick("box", R), Place("box", target, R)]

@@ -30,16 +30,22 @@ class CameraFrame:
     pelvis_from_camera: np.ndarray       # 4x4 at capture time (camera -> torso -> pelvis)
 
 
+def camera_id(model, name: str) -> int:
+    try:
+        return model.camera(name).id
+    except KeyError:
+        raise PerceptionError(f"the scene has no camera '{name}' (add it with planner.scene.perception_spec)") from None
+
+
 class HeadCamera:
     def __init__(self, model, config: HeadCameraConfig = HeadCameraConfig()):
         import mujoco
 
-        if model.camera(config.name) is None:
-            raise PerceptionError(f"the scene has no camera '{config.name}' (planner.scene.perception_spec)")
         self.config = config
         self.intrinsics = Intrinsics.from_config(config)
         self._mujoco = mujoco
-        self._camera = model.camera(config.name).id
+        self._renderer = None
+        self._camera = camera_id(model, config.name)
         try:
             self._renderer = mujoco.Renderer(model, height=config.height, width=config.width)
         except Exception as exc:   # no GL context: the backend names itself in the message

@@ -15,6 +15,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from handoff_tools.planner.errors import PerceptionError
+from handoff_tools.planner.head_camera import camera_id
 
 
 def transform(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
@@ -31,7 +32,7 @@ class CameraChain:
         self._mujoco = mujoco
         self.model = model
         self._data = mujoco.MjData(model)
-        self._camera = model.camera(camera).id
+        self._camera = camera_id(model, camera)
         self._pelvis = model.body(pelvis_body).id
         self._hinges = {model.joint(j).name: model.jnt_qposadr[j] for j in range(model.njnt)
                         if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE}
