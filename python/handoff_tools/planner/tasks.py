@@ -38,13 +38,21 @@ def _phrase(value: object, field: str) -> str:
     return value.strip()
 
 
+def _normalise_fields(task: object, kind: str, phrases: tuple[str, ...], hands: tuple[str, ...] = ()) -> None:
+    """Strip phrase fields and turn hand fields into `Hand`s on a frozen task (raises TaskError)."""
+    for name in phrases:
+        object.__setattr__(task, name, _phrase(getattr(task, name), f"{kind}.{name}"))
+    for name in hands:
+        object.__setattr__(task, name, Hand.parse(getattr(task, name)))
+
+
 @dataclass(frozen=True)
 class GoTo:
     """Walk until the target is at the tracker's stand-off distance, facing it."""
     target: str
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "target", _phrase(self.target, "go_to.target"))
+        _normalise_fields(self, "go_to", ("target",))
 
 
 @dataclass(frozen=True)
@@ -62,8 +70,7 @@ class Pick:
     source: str | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "object", _phrase(self.object, "pick.object"))
-        object.__setattr__(self, "hand", Hand.parse(self.hand))
+        _normalise_fields(self, "pick", ("object",), ("hand",))
         if self.squat is not None and not isinstance(self.squat, bool):
             raise TaskError(f"pick.squat must be true, false or null, got {self.squat!r}")
         if self.source is not None:
@@ -78,9 +85,7 @@ class Place:
     hand: Hand
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "object", _phrase(self.object, "place.object"))
-        object.__setattr__(self, "target", _phrase(self.target, "place.target"))
-        object.__setattr__(self, "hand", Hand.parse(self.hand))
+        _normalise_fields(self, "place", ("object", "target"), ("hand",))
 
 
 @dataclass(frozen=True)
@@ -91,9 +96,7 @@ class HandOff:
     to_hand: Hand
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "object", _phrase(self.object, "hand_off.object"))
-        object.__setattr__(self, "from_hand", Hand.parse(self.from_hand))
-        object.__setattr__(self, "to_hand", Hand.parse(self.to_hand))
+        _normalise_fields(self, "hand_off", ("object",), ("from_hand", "to_hand"))
         if Hand.BOTH in (self.from_hand, self.to_hand):
             raise TaskError("hand_off is between the left and the right hand, not 'both'")
         if self.from_hand is self.to_hand:
