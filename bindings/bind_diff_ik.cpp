@@ -1,5 +1,5 @@
 // Python bindings of the compiled differential-IK arm head and its box-QP solver
-// (runtime/sim_bridge/diff_ik_arms.hpp, box_qp.hpp): the eval's default IK adapter
+// (runtime/ik/diff_ik_arms.hpp, box_qp.hpp): the eval's default IK adapter
 // (python/handoff_tools/eval/ik_adapter.py, CompiledIKArms) and tests against mink/daqp.
 #include <mujoco/mujoco.h>
 #include <pybind11/numpy.h>
@@ -11,7 +11,7 @@
 #include <string>
 
 #include "array_args.hpp"
-#include "sim_bridge/diff_ik_arms.hpp"
+#include "ik/diff_ik_arms.hpp"
 #include "sim_bridge/episode_stepper.hpp"
 
 namespace py = pybind11;
@@ -34,7 +34,7 @@ struct StandaloneDiffIk {
       : joints_count(static_cast<py::ssize_t>(joints.size())) {
     char error[1000] = "";
     model = mj_loadXML(scene_xml.c_str(), nullptr, error, sizeof error);
-    if (model == nullptr) throw handoff::SimError("diff-IK arms: cannot load '" + scene_xml + "': " + error);
+    if (model == nullptr) throw handoff::IkError("diff-IK arms: cannot load '" + scene_xml + "': " + error);
     try {
       ik = std::make_unique<DiffIkArms>(model, joints, arm, ready, config);
     } catch (...) {

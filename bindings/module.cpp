@@ -183,7 +183,19 @@ PYBIND11_MODULE(_runtime, m) {
       .def_readonly("policy_us", &TickTelemetry::policy_us)
       .def_readonly("tick_us", &TickTelemetry::tick_us)
       .def_readonly("overruns", &TickTelemetry::overruns)
-      .def_readonly("cop", &TickTelemetry::cop);
+      .def_readonly("cop", &TickTelemetry::cop)
+      .def_readonly("composite", &TickTelemetry::composite)
+      .def_readonly("wbc", &TickTelemetry::wbc)
+      .def_readonly("wbc_us", &TickTelemetry::wbc_us);
+
+  py::class_<WbcStatus>(m, "WbcStatus")
+      .def_property_readonly("mode", [](const WbcStatus& s) { return std::string(to_string(s.mode)); })
+      .def_property_readonly("hold", [](const WbcStatus& s) { return std::string(to_string(s.hold)); })
+      .def_readonly("blend", &WbcStatus::blend)
+      .def_readonly("height_target", &WbcStatus::height_target)
+      .def_readonly("pelvis_height", &WbcStatus::pelvis_height)
+      .def_readonly("ik_error", &WbcStatus::ik_error)
+      .def_readonly("wrist_targets_rejected", &WbcStatus::wrist_targets_rejected);
 
   py::class_<CommandStats>(m, "CommandStats")
       .def_readonly("accepted", &CommandStats::accepted)

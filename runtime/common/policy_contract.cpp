@@ -77,6 +77,41 @@ std::string resolve_onnx_file(const std::string& reference, const std::string& s
   return path.lexically_normal().string();
 }
 
+// command.ranges and command.hold (the hold inside the ranges).
+CommandSpec parse_command(const YAML::Node& command, const std::string& file) {
+  CommandSpec spec;
+  YAML::Node ranges = require(command, "ranges", "command", file);
+  const char* scalar_keys[] = {"vx", "vy", "wz", "z"};
+  for (int i = 0; i < 4; ++i) {
+    spec.ranges[i] = range_pair(require(ranges, scalar_keys[i], "command.ranges", file),
+                                join("command.ranges", scalar_keys[i]), file);
+  }
+  const char* wrist_keys[] = {"left_wrist", "right_wrist"};
+  for (int side = 0; side < 2; ++side) {
+    const std::string path = join("command.ranges", wrist_keys[side]);
+    YAML::Node wrist = require(ranges, wrist_keys[side], "command.ranges", file);
+    if (!wrist.IsSequence() || wrist.size() != 3) fail(file, path, "expected 3 [lo, hi] pairs (x, y, z)");
+    for (size_t axis = 0; axis < 3; ++axis) {
+      spec.ranges[kLeftWristX + 3 * side + axis] = range_pair(wrist[axis], index(path, axis), file);
+    }
+  }
+  spec.hold = as_array<kCommandDim>(require(command, "hold", "command", file), "command.hold", file);
+  for (int i = 0; i < kCommandDim; ++i) {
+    if (spec.hold[i] < spec.ranges[i][0] || spec.hold[i] > spec.ranges[i][1]) {
+      fail(file, index("command.hold", i), "outside command.ranges");
+    }
+  }
+  return spec;
+}
+
+std::string read_text(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw ContractError(path + ": cannot open file");
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  return buffer.str();
+}
+
 }  // namespace
 
 int ObservationSpec::frame_dim() const {
@@ -90,6 +125,30 @@ std::string site_packages_dir() {
   return HANDOFF_DEFAULT_SITE_PACKAGES;
 }
 
+namespace {
+PolicyContract parse_composite(const YAML::Node& root, const std::string& yaml_text, const std::string& file) {
+  const int version = get_int(root, "contract_version", "", file);
+  if (version != 1) fail(file, "contract_version", "unsupported version " + std::to_string(version));
+  fs::path base(get_string(root, "base", "", file));
+  if (base.is_relative()) base = fs::absolute(fs::path(file).parent_path() / base);
+  const std::string base_path = base.lexically_normal().string();
+  if (!fs::exists(base_path)) fail(file, "base", "no such contract: " + base_path);
+  PolicyContract c = PolicyContract::load(base_path);
+  if (c.kind == "composite") fail(file, "base", "a composite's base must be a policy, '" + base_path + "' is a composite");
+  const std::string robot = get_string(root, "robot", "", file);
+  if (robot != c.robot) fail(file, "robot", "'" + robot + "' != the base policy's robot '" + c.robot + "'");
+  c.kind = "composite";
+  c.base_name = c.name;
+  c.base_source_path = c.source_path;
+  c.name = get_string(root, "name", "", file);
+  c.source_path = file;
+  // The composite executes the whole command, so its ranges and hold replace the base's.
+  c.command = parse_command(require(root, "command", "", file), file);
+  c.composite_yaml = yaml_text;
+  return c;
+}
+}  // namespace
+
 PolicyContract PolicyContract::parse_yaml(const std::string& yaml_text, const std::string& source_path) {
   const std::string& file = source_path;
   YAML::Node root;
@@ -102,6 +161,11 @@ PolicyContract PolicyContract::parse_yaml(const std::string& yaml_text, const st
 
   // Loader helpers throw ConfigError; contracts report ContractError (a ConfigError).
   try {
+    if (root["kind"].IsDefined()) {
+      const std::string kind = get_string(root, "kind", "", file);
+      if (kind == "composite") return parse_composite(root, yaml_text, file);
+      if (kind != "policy") fail(file, "kind", "expected policy or composite, got '" + kind + "'");
+    }
     PolicyContract c;
     c.source_path = source_path;
     c.contract_version = get_int(root, "contract_version", "", file);
@@ -149,28 +213,7 @@ PolicyContract PolicyContract::parse_yaml(const std::string& yaml_text, const st
     c.kp = exact_list(root, "kp", n, "", file);
     c.kd = exact_list(root, "kd", n, "", file);
 
-    YAML::Node command = require(root, "command", "", file);
-    YAML::Node ranges = require(command, "ranges", "command", file);
-    const char* scalar_keys[] = {"vx", "vy", "wz", "z"};
-    for (int i = 0; i < 4; ++i) {
-      c.command.ranges[i] = range_pair(require(ranges, scalar_keys[i], "command.ranges", file),
-                                       join("command.ranges", scalar_keys[i]), file);
-    }
-    const char* wrist_keys[] = {"left_wrist", "right_wrist"};
-    for (int side = 0; side < 2; ++side) {
-      const std::string path = join("command.ranges", wrist_keys[side]);
-      YAML::Node wrist = require(ranges, wrist_keys[side], "command.ranges", file);
-      if (!wrist.IsSequence() || wrist.size() != 3) fail(file, path, "expected 3 [lo, hi] pairs (x, y, z)");
-      for (size_t axis = 0; axis < 3; ++axis) {
-        c.command.ranges[kLeftWristX + 3 * side + axis] = range_pair(wrist[axis], index(path, axis), file);
-      }
-    }
-    c.command.hold = as_array<kCommandDim>(require(command, "hold", "command", file), "command.hold", file);
-    for (int i = 0; i < kCommandDim; ++i) {
-      if (c.command.hold[i] < c.command.ranges[i][0] || c.command.hold[i] > c.command.ranges[i][1]) {
-        fail(file, index("command.hold", i), "outside command.ranges");
-      }
-    }
+    c.command = parse_command(require(root, "command", "", file), file);
 
     YAML::Node observation = require(root, "observation", "", file);
     c.observation.history_length = get_int(observation, "history_length", "observation", file);
@@ -256,11 +299,7 @@ PolicyContract PolicyContract::load(const std::string& path) {
     contract.onnx_path = onnx_path;  // the model itself, whatever onnx.file said
     return contract;
   }
-  std::ifstream in(path);
-  if (!in) throw ContractError(path + ": cannot open file");
-  std::stringstream buffer;
-  buffer << in.rdbuf();
-  return parse_yaml(buffer.str(), path);
+  return parse_yaml(read_text(path), path);
 }
 
 void PolicyContract::validate_against(const RobotConfig& robot) const {

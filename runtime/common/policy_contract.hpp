@@ -63,8 +63,14 @@ struct CommandSpec {
   CommandVector hold{};
 };
 
+// A contract of kind `composite` (e.g. config/policies/holosoma_g1_wbc.yaml) names a base
+// policy contract (`base:`) and adds what the whole-body composite around it needs (arm IK,
+// observation masking, stance); it loads as the base's contract with the composite's name,
+// source and command, and its own sections kept as YAML text for the wbc/ stage to parse,
+// so that stage owns its types.
 struct PolicyContract {
   int contract_version = 1;
+  std::string kind = "policy";   // "policy" or "composite"
   std::string name;
   std::string robot;             // must equal RobotConfig::name
   std::string source_path;       // the file the contract was read from
@@ -81,7 +87,10 @@ struct PolicyContract {
   ObservationSpec observation;
   GaitSpec gait;
   CommandSpec command;
+  std::string base_name, base_source_path;  // composite: the base policy's name and contract file
+  std::string composite_yaml;               // composite: its whole contract text; empty otherwise
 
+  bool is_composite() const { return kind == "composite"; }
   int num_actions() const { return static_cast<int>(joint_names.size()); }
 
   // Load from a .onnx (metadata, else `<file>.contract.yaml` beside it) or a .yaml.

@@ -45,6 +45,8 @@ struct Controller::Impl {
   int64_t last_command_ns = 0;
   bool reported_inputs = false;
   CopFilter cop_filter;            // configured only when enabled
+  CompositeWbc wbc;                // configured only for a composite contract
+  std::vector<double> gains_kp, gains_kd, gains_ff;  // the composite's tracker gains, motor order
 
   int decimation = 1;
   int64_t ticks_in_policy = 0;    // tracker ticks since POLICY was entered
@@ -61,8 +63,10 @@ struct Controller::Impl {
       observation.reset();
       std::fill(last_action.begin(), last_action.end(), 0.0);
       tracker.reset_targets();
+      tracker.reset_policy_gains();
       motor_targets = tracker.targets();  // same size: no allocation
       ticks_in_policy = 0;
+      if (wbc.configured()) wbc.reset(state);
     }
     handled_mode = mode;
   }
@@ -71,7 +75,16 @@ struct Controller::Impl {
   // non-finite action (already reported to safety).
   bool run_policy(const RobotState& state, const CommandVector& command, int64_t time_ns) {
     const Clock::time_point t0 = Clock::now();
-    const std::vector<float>& obs = observation.build(state, command, last_action.data());
+    const bool composite = wbc.configured();
+    CommandVector base_command = command;
+    if (composite && wbc.begin_step(state, command, &base_command)) {
+      // The base policy takes over again after a stance: it starts as at POLICY entry.
+      observation.reset();
+      std::fill(last_action.begin(), last_action.end(), 0.0);
+    }
+    const RobotState& seen = composite ? wbc.observed_state(state) : state;
+    const double* seen_action = composite ? wbc.observed_last_action(last_action.data()) : last_action.data();
+    const std::vector<float>& obs = observation.build(seen, base_command, seen_action);
     std::copy(obs.begin(), obs.end(), policy.input());
     const Clock::time_point t1 = Clock::now();
     try {
@@ -89,6 +102,13 @@ struct Controller::Impl {
     if (!action.process(raw, last_action.data(), motor_targets.data())) {
       safety.fault("non-finite action", time_ns, tick);
       return false;
+    }
+    if (composite) {
+      const Clock::time_point t3 = Clock::now();
+      wbc.compose(state, command, motor_targets.data(), gains_kp.data(), gains_kd.data(), gains_ff.data());
+      tracker.set_policy_gains(gains_kp.data(), gains_kd.data(), gains_ff.data());
+      telemetry.wbc_us = micros(t3, Clock::now());
+      telemetry.wbc = wbc.status();
     }
     if (cop_filter.configured()) {
       telemetry.cop = cop_filter.apply(state.q.data(), state.dq.data(), state.imu.quat_wxyz, state.imu.gyro,
@@ -176,6 +196,10 @@ void Controller::configure(const RobotConfig& robot, const PolicyContract& contr
                         std::to_string(next->policy.input_dim()) + " (" + contract.source_path + ")");
   }
   next->action.configure(robot, contract);
+  if (contract.is_composite()) {
+    next->wbc.configure(robot, contract);
+    next->telemetry.composite = true;
+  }
   next->tracker.configure(robot, contract, config.stand_up_duration_s, config.damping_kd_scale);
   next->safety.configure(robot, config.safety);
   next->monitor.configure(robot, config.safety);
@@ -202,6 +226,9 @@ void Controller::configure(const RobotConfig& robot, const PolicyContract& contr
   const int n = robot.num_joints();
   next->last_action.assign(contract.num_actions(), 0.0);
   next->motor_targets = robot.default_pose();
+  next->gains_kp.assign(n, 0.0);
+  next->gains_kd.assign(n, 0.0);
+  next->gains_ff.assign(n, 0.0);
   next->output.resize(n);
   next->telemetry.action.assign(contract.num_actions(), 0.0);
   next->telemetry.joint_target.assign(n, 0.0);
@@ -281,6 +308,7 @@ void Controller::set_command_timing(double timeout_s, double decay_s) {
 }
 const RobotConfig& Controller::robot() const { return impl_->robot; }
 const PolicyContract& Controller::contract() const { return impl_->contract; }
+const CompositeWbc& Controller::composite() const { return impl_->wbc; }
 const ControllerConfig& Controller::config() const { return impl_->config; }
 
 }  // namespace handoff

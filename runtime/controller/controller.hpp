@@ -19,6 +19,7 @@
 #include "filter/cop_filter.hpp"
 #include "safety/fault_types.hpp"
 #include "safety/remote_map.hpp"
+#include "wbc/composite_wbc.hpp"
 
 namespace handoff {
 
@@ -78,7 +79,10 @@ struct TickTelemetry {
   std::vector<double> joint_target;    // motor order
   std::vector<float> observation;      // last policy input
   CopFilterResult cop;                 // the CoP filter's last policy-tick verdict
+  bool composite = false;              // a composite contract: `wbc` is filled on policy ticks
+  WbcStatus wbc;
   double obs_us = 0.0, policy_us = 0.0, tick_us = 0.0;
+  double wbc_us = 0.0;                 // the composite's IK (and stance) on the last policy tick
   int64_t overruns = 0;
 };
 
@@ -121,6 +125,8 @@ class Controller {
 
   const RobotConfig& robot() const;
   const PolicyContract& contract() const;
+  // The composite whole-body stage (configured only for a `kind: composite` contract).
+  const CompositeWbc& composite() const;
   const ControllerConfig& config() const;
 
  private:

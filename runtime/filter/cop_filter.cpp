@@ -1,5 +1,7 @@
 #include "filter/cop_filter.hpp"
 
+#include "common/robot_model.hpp"
+
 #include <mujoco/mujoco.h>
 
 #include <algorithm>
@@ -13,42 +15,6 @@ CopFilter::~CopFilter() {
   if (model_) mj_deleteModel(model_);
 }
 
-namespace {
-// The robot MJCF with the payload masses welded on: a child body per mass holding a box geom
-// of that mass (the robot's bodies carry explicit inertials, so a geom added to them directly
-// would add no mass), no contacts.
-mjModel* load_with_payload(const std::string& mjcf_path, const std::vector<PayloadMass>& payload) {
-  char err[512] = {0};
-  if (payload.empty()) {
-    mjModel* m = mj_loadXML(mjcf_path.c_str(), nullptr, err, sizeof(err));
-    if (!m) throw std::runtime_error("CopFilter: cannot load " + mjcf_path + ": " + err);
-    return m;
-  }
-  mjSpec* spec = mj_parseXML(mjcf_path.c_str(), nullptr, err, sizeof(err));
-  if (!spec) throw std::runtime_error("CopFilter: cannot parse " + mjcf_path + ": " + err);
-  for (const PayloadMass& p : payload) {
-    mjsBody* parent = mjs_findBody(spec, p.body.c_str());
-    if (parent == nullptr) {
-      mj_deleteSpec(spec);
-      throw std::runtime_error("CopFilter: payload " + p.name + ": body " + p.body + " is not in " + mjcf_path);
-    }
-    mjsBody* holder = mjs_addBody(parent, nullptr);
-    mjs_setName(holder->element, ("payload_" + p.name).c_str());
-    for (int k = 0; k < 3; ++k) holder->pos[k] = p.pos[k];
-    mjsGeom* geom = mjs_addGeom(holder, nullptr);
-    geom->type = mjGEOM_BOX;
-    for (int k = 0; k < 3; ++k) geom->size[k] = p.half_size[k];
-    geom->mass = p.mass;
-    geom->contype = 0;
-    geom->conaffinity = 0;
-  }
-  mjModel* m = mj_compile(spec, nullptr);
-  const std::string why = m ? "" : mjs_getError(spec);
-  mj_deleteSpec(spec);
-  if (!m) throw std::runtime_error("CopFilter: cannot compile " + mjcf_path + " with its payload: " + why);
-  return m;
-}
-}  // namespace
 
 void CopFilter::configure(const std::string& mjcf_path, const std::vector<std::string>& joint_names,
                           const CopFilterConfig& config, const std::vector<double>& lower,
@@ -56,7 +22,7 @@ void CopFilter::configure(const std::string& mjcf_path, const std::vector<std::s
   if (joint_names.size() != kJoints) {
     throw std::invalid_argument("CopFilter: expected 29 joint names, got " + std::to_string(joint_names.size()));
   }
-  mjModel* m = load_with_payload(mjcf_path, payload);
+  mjModel* m = load_robot_model(mjcf_path, payload);
   if (data_) mj_deleteData(data_);
   if (model_) mj_deleteModel(model_);
   model_ = m;

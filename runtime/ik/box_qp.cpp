@@ -1,4 +1,4 @@
-#include "sim_bridge/box_qp.hpp"
+#include "ik/box_qp.hpp"
 
 #include <algorithm>
 

@@ -1,4 +1,4 @@
-#include "sim_bridge/diff_ik_arms.hpp"
+#include "ik/diff_ik_arms.hpp"
 
 #include <mujoco/mujoco.h>
 
@@ -6,7 +6,7 @@
 #include <cmath>
 #include <limits>
 
-#include "sim_bridge/mujoco_sim.hpp"  // SimError
+
 
 namespace handoff {
 
@@ -15,22 +15,22 @@ DiffIkArms::DiffIkArms(const mjModel* model, const std::vector<std::string>& mot
                        const DiffIkConfig& config, const std::string& root_body,
                        const std::array<std::string, 2>& wrist_bodies)
     : model_(model), config_(config), arm_motor_indices_(arm_motor_indices), ready_(ready) {
-  if (model_ == nullptr) throw SimError("diff-IK arms: no model");
-  if (arm_motor_indices.size() != ready.size()) throw SimError("diff-IK arms: one ready value per arm motor");
+  if (model_ == nullptr) throw IkError("diff-IK arms: no model");
+  if (arm_motor_indices.size() != ready.size()) throw IkError("diff-IK arms: one ready value per arm motor");
   if (arm_motor_indices.empty() || static_cast<int>(arm_motor_indices.size()) > BoxQp::kMaxVars) {
-    throw SimError("diff-IK arms: between 1 and " + std::to_string(BoxQp::kMaxVars) + " arm motors");
+    throw IkError("diff-IK arms: between 1 and " + std::to_string(BoxQp::kMaxVars) + " arm motors");
   }
-  if (config_.rate_hz <= 0.0 || config_.max_iters < 0) throw SimError("diff-IK arms: bad rate or iteration count");
+  if (config_.rate_hz <= 0.0 || config_.max_iters < 0) throw IkError("diff-IK arms: bad rate or iteration count");
   const int n = static_cast<int>(motor_joints.size());
   std::vector<int> joint(n);
   for (int i = 0; i < n; ++i) {
     joint[i] = mj_name2id(model_, mjOBJ_JOINT, motor_joints[i].c_str());
-    if (joint[i] < 0) throw SimError("diff-IK arms: joint '" + motor_joints[i] + "' is not in the model");
+    if (joint[i] < 0) throw IkError("diff-IK arms: joint '" + motor_joints[i] + "' is not in the model");
   }
   std::vector<bool> is_arm(n, false);
   for (int i : arm_motor_indices_) {
-    if (i < 0 || i >= n || is_arm[i]) throw SimError("diff-IK arms: arm motor index out of range or repeated");
-    if (model_->jnt_type[joint[i]] != mjJNT_HINGE) throw SimError("diff-IK arms: arm joints must be hinges");
+    if (i < 0 || i >= n || is_arm[i]) throw IkError("diff-IK arms: arm motor index out of range or repeated");
+    if (model_->jnt_type[joint[i]] != mjJNT_HINGE) throw IkError("diff-IK arms: arm joints must be hinges");
     is_arm[i] = true;
     arm_qadr_.push_back(model_->jnt_qposadr[joint[i]]);
   }
@@ -61,13 +61,13 @@ DiffIkArms::DiffIkArms(const mjModel* model, const std::vector<std::string>& mot
     var_ready_[k] = ready_[order[k]];
   }
   root_body_ = mj_name2id(model_, mjOBJ_BODY, root_body.c_str());
-  if (root_body_ < 0) throw SimError("diff-IK arms: body '" + root_body + "' is not in the model");
+  if (root_body_ < 0) throw IkError("diff-IK arms: body '" + root_body + "' is not in the model");
   for (int k = 0; k < 2; ++k) {
     wrist_body_[k] = mj_name2id(model_, mjOBJ_BODY, wrist_bodies[k].c_str());
-    if (wrist_body_[k] < 0) throw SimError("diff-IK arms: body '" + wrist_bodies[k] + "' is not in the model");
+    if (wrist_body_[k] < 0) throw IkError("diff-IK arms: body '" + wrist_bodies[k] + "' is not in the model");
   }
   data_ = mj_makeData(model_);
-  if (data_ == nullptr) throw SimError("diff-IK arms: mj_makeData failed");
+  if (data_ == nullptr) throw IkError("diff-IK arms: mj_makeData failed");
   jacp_.assign(3 * model_->nv, 0.0);
   qvel_.assign(model_->nv, 0.0);
   q_call_.assign(model_->nq, 0.0);
@@ -109,9 +109,13 @@ void DiffIkArms::reset(const double* q_motor) {
   filtered_ = ready_;
 }
 
-void DiffIkArms::set_targets(const double* left, const double* right) {
+bool DiffIkArms::set_targets(const double* left, const double* right) {
+  for (int k = 0; k < 3; ++k) {
+    if (!std::isfinite(left[k]) || !std::isfinite(right[k])) return false;
+  }
   targets_[0] = Eigen::Vector3d(left[0], left[1], left[2]);
   targets_[1] = Eigen::Vector3d(right[0], right[1], right[2]);
+  return true;
 }
 
 void DiffIkArms::world_errors(std::array<Eigen::Vector3d, 2>& e) const {

@@ -13,8 +13,11 @@
 // The iteration (step clamp, tolerances, stall exit, hold-last-target when no step is
 // found, optional low-pass) mirrors the Python adapter's step() line by line.
 //
-// Runs inside EpisodeStepper at the policy rate so an evaluation episode calls no Python
-// per policy step; its own mjData, allocated once; step() does not allocate.
+// One head serves the robot, the sim and the evaluation: the composite whole-body controller
+// (controller/) runs it at the policy rate on the robot, EpisodeStepper runs it in evaluation
+// episodes so they call no Python per policy step. Its own mjData, allocated once; step() does
+// not allocate. Out-of-reach targets end on the reach boundary (the QP's bounded step and the
+// stall exit), never at NaN: a non-finite target is refused by set_targets().
 #pragma once
 
 #include <array>
@@ -22,12 +25,19 @@
 #include <string>
 #include <vector>
 
-#include "sim_bridge/box_qp.hpp"
+#include "common/robot_config.hpp"  // ConfigError
+#include "ik/box_qp.hpp"
 
 struct mjModel_;
 struct mjData_;
 
 namespace handoff {
+
+// A head that cannot be built from its model and joint lists (a configuration problem).
+class IkError : public ConfigError {
+ public:
+  using ConfigError::ConfigError;
+};
 
 struct DiffIkConfig {
   double wrist_cost = 10.0;
@@ -67,8 +77,9 @@ class DiffIkArms {
   // Warm start: arms at the ready pose, the frozen joints from `q_motor` (motor order; null:
   // the model's qpos0). The ready pose is also the posture target.
   void reset(const double* q_motor);
-  // Pelvis-frame wrist targets (3 values each).
-  void set_targets(const double* left, const double* right);
+  // Pelvis-frame wrist targets (3 values each). Returns false and keeps the previous targets
+  // when any value is not finite (hold-last-target).
+  bool set_targets(const double* left, const double* right);
   // One policy-rate call: refresh the frozen joints from `q_motor` (null: keep), iterate,
   // return the arm targets (arm_motor_indices order).
   const std::vector<double>& step(const double* q_motor);

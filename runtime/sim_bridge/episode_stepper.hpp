@@ -14,7 +14,7 @@
 
 #include "common/types.hpp"
 #include "controller/controller.hpp"
-#include "sim_bridge/diff_ik_arms.hpp"
+#include "ik/diff_ik_arms.hpp"
 #include "sim_bridge/mujoco_sim.hpp"
 
 namespace handoff {

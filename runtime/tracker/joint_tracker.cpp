@@ -29,6 +29,7 @@ void JointTracker::configure(const RobotConfig& robot, const PolicyContract& con
     policy_kp_[motor] = contract.kp[i];
     policy_kd_[motor] = contract.kd[i];
   }
+  reset_policy_gains();
   stand_up_start_ = default_pose_;
   stand_up_duration_ns_ = static_cast<int64_t>(std::llround(stand_up_duration_s * 1e9));
   reset_targets();
@@ -38,6 +39,18 @@ void JointTracker::reset_targets() { targets_ = default_pose_; }
 
 void JointTracker::set_targets(const double* motor_targets) {
   std::copy(motor_targets, motor_targets + targets_.size(), targets_.begin());
+}
+
+void JointTracker::set_policy_gains(const double* kp, const double* kd, const double* tau_ff) {
+  std::copy(kp, kp + active_kp_.size(), active_kp_.begin());
+  std::copy(kd, kd + active_kd_.size(), active_kd_.begin());
+  std::copy(tau_ff, tau_ff + active_tau_ff_.size(), active_tau_ff_.begin());
+}
+
+void JointTracker::reset_policy_gains() {
+  active_kp_ = policy_kp_;
+  active_kd_ = policy_kd_;
+  active_tau_ff_.assign(policy_kp_.size(), 0.0);
 }
 
 void JointTracker::begin_stand_up(const RobotState& state, int64_t time_ns) {
@@ -70,9 +83,9 @@ void JointTracker::write_policy(JointCommand* command) const {
   for (size_t i = 0; i < targets_.size(); ++i) {
     command->q[i] = targets_[i];
     command->dq[i] = 0.0;
-    command->kp[i] = policy_kp_[i];
-    command->kd[i] = policy_kd_[i];
-    command->tau_ff[i] = 0.0;
+    command->kp[i] = active_kp_[i];
+    command->kd[i] = active_kd_[i];
+    command->tau_ff[i] = active_tau_ff_[i];
   }
 }
 

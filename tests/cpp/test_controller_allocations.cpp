@@ -7,7 +7,7 @@
 
 #include "bench/allocation_counter.hpp"
 #include "policy/policy_runner.hpp"
-#include "sim_bridge/diff_ik_arms.hpp"
+#include "ik/diff_ik_arms.hpp"
 #include <filesystem>
 #include <mujoco/mujoco.h>
 #include "test_support.hpp"

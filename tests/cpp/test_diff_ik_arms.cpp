@@ -10,8 +10,8 @@
 #include <random>
 
 #include "common/robot_config.hpp"
-#include "sim_bridge/box_qp.hpp"
-#include "sim_bridge/diff_ik_arms.hpp"
+#include "ik/box_qp.hpp"
+#include "ik/diff_ik_arms.hpp"
 
 using namespace handoff;
 

@@ -125,6 +125,16 @@ class PolicyContract:
     gait: GaitSpec
     command: CommandSpec
     raw: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
+    # A `kind: composite` contract loads as its base policy's contract with the composite's
+    # name, source and command; its own sections (arms, observation_mask, stance) stay in
+    # `raw` and are parsed by the C++ runtime's wbc stage.
+    kind: str = "policy"
+    base_name: str = ""
+    base_source_path: str = ""
+
+    @property
+    def is_composite(self) -> bool:
+        return self.kind == "composite"
 
     @property
     def num_actions(self) -> int:
@@ -288,11 +298,58 @@ def _range(value: Any, where: str) -> tuple[float, float]:
     return lo, hi
 
 
+def _parse_command(command_node: Any, where: str) -> tuple[list[tuple[float, float]], tuple[float, ...]]:
+    ranges_node = _req(command_node, "ranges", f"{where}: command")
+    ranges: list[tuple[float, float]] = []
+    for key in COMMAND_RANGE_KEYS:
+        ranges.append(_range(_req(ranges_node, key, f"{where}: command.ranges"), f"{where}: command.ranges.{key}"))
+    for key in WRIST_RANGE_KEYS:
+        wrist = _req(ranges_node, key, f"{where}: command.ranges")
+        if not isinstance(wrist, list) or len(wrist) != 3:
+            raise ContractError(f"{where}: command.ranges.{key}: expected 3 [lo, hi] pairs")
+        ranges.extend(_range(r, f"{where}: command.ranges.{key}[{i}]") for i, r in enumerate(wrist))
+    hold = _num_list(_req(command_node, "hold", f"{where}: command"), f"{where}: command.hold", COMMAND_DIM)
+    for i, (value, (lo, hi)) in enumerate(zip(hold, ranges)):
+        if not lo <= value <= hi:
+            raise ContractError(f"{where}: command.hold[{i}] = {value} is outside command.ranges")
+    return ranges, hold
+
+
+def _parse_composite(data: dict, source_path: str) -> PolicyContract:
+    """A composite: its base policy's contract under the composite's name and command."""
+    import dataclasses
+
+    where = source_path
+    version = _req(data, "contract_version", where)
+    if version != 1:
+        raise ContractError(f"{where}: contract_version {version!r} is not supported (expected 1)")
+    base_ref = Path(str(_req(data, "base", where)))
+    base_path = base_ref if base_ref.is_absolute() else Path(source_path).parent / base_ref
+    if not base_path.is_file():
+        raise ContractError(f"{where}: base: no such contract: {base_path}")
+    base = load_contract(base_path)
+    if base.is_composite:
+        raise ContractError(f"{where}: base: a composite's base must be a policy, {base_path} is a composite")
+    robot = str(_req(data, "robot", where))
+    if robot != base.robot:
+        raise ContractError(f"{where}: robot '{robot}' != the base policy's robot '{base.robot}'")
+    ranges, hold = _parse_command(_req(data, "command", where), where)
+    return dataclasses.replace(
+        base, name=str(_req(data, "name", where)), source_path=source_path, kind="composite",
+        base_name=base.name, base_source_path=base.source_path,
+        command=CommandSpec(ranges=tuple(ranges), hold=hold), raw=data)
+
+
 def parse_contract(data: Any, source_path: str, onnx_path_override: str | None = None) -> PolicyContract:
     """Build a PolicyContract from parsed YAML; every error names the field."""
     where = source_path
     if not isinstance(data, dict):
         raise ContractError(f"{where}: expected a mapping at the top level")
+    kind = data.get("kind", "policy")
+    if kind == "composite":
+        return _parse_composite(data, source_path)
+    if kind != "policy":
+        raise ContractError(f"{where}: kind: expected policy or composite, got {kind!r}")
     version = _req(data, "contract_version", where)
     if version != 1:
         raise ContractError(f"{where}: contract_version {version!r} is not supported (expected 1)")
@@ -343,17 +400,7 @@ def parse_contract(data: Any, source_path: str, onnx_path_override: str | None =
     if control_period <= 0:
         raise ContractError(f"{where}: control_period_s must be > 0, got {control_period}")
 
-    command_node = _req(data, "command", where)
-    ranges_node = _req(command_node, "ranges", f"{where}: command")
-    ranges: list[tuple[float, float]] = []
-    for key in COMMAND_RANGE_KEYS:
-        ranges.append(_range(_req(ranges_node, key, f"{where}: command.ranges"), f"{where}: command.ranges.{key}"))
-    for key in WRIST_RANGE_KEYS:
-        wrist = _req(ranges_node, key, f"{where}: command.ranges")
-        if not isinstance(wrist, list) or len(wrist) != 3:
-            raise ContractError(f"{where}: command.ranges.{key}: expected 3 [lo, hi] pairs")
-        ranges.extend(_range(r, f"{where}: command.ranges.{key}[{i}]") for i, r in enumerate(wrist))
-    hold = _num_list(_req(command_node, "hold", f"{where}: command"), f"{where}: command.hold", COMMAND_DIM)
+    ranges, hold = _parse_command(_req(data, "command", where), where)
 
     gait_node = data.get("gait") or {}
     gait = GaitSpec(

@@ -17,6 +17,9 @@ POLICY_DIR = CONFIG_DIR / "policies"
 # carries its contract in its metadata (`handoff export`)
 REGISTRY: dict[str, str] = {
     "holosoma-g1-walk": "holosoma_g1_walk.yaml",
+    # the composite whole-body controller: the walker + masked arm observations + wrist IK
+    # (+ stance height); the planner's default controller
+    "holosoma-g1-wbc": "holosoma_g1_wbc.yaml",
     "handoff-student-template": "handoff_student.template.yaml",
     # the holosoma walker distilled into the HANDOFF student on CPU (results/training/cpu_demo3/)
     "handoff-student-cpu-demo": "handoff_student_cpu_demo.onnx",

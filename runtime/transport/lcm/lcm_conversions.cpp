@@ -250,6 +250,16 @@ void to_message(const TickTelemetry& telemetry, const CommandStats& stats, hando
   msg->cop_h_pred = telemetry.cop.h_pred;
   msg->commands_rejected = stats.rejected;
   msg->commands_clamped = stats.clamped;
+  msg->composite = telemetry.composite;
+  msg->wbc_mode = static_cast<int8_t>(telemetry.wbc.mode);
+  msg->wbc_hold = static_cast<int8_t>(telemetry.wbc.hold);
+  msg->wbc_blend = telemetry.wbc.blend;
+  msg->wbc_height_target = telemetry.wbc.height_target;
+  msg->wbc_pelvis_height = telemetry.wbc.pelvis_height;
+  msg->wbc_ik_error[0] = telemetry.wbc.ik_error[0];
+  msg->wbc_ik_error[1] = telemetry.wbc.ik_error[1];
+  msg->wbc_wrist_targets_rejected = telemetry.wbc.wrist_targets_rejected;
+  msg->wbc_us = telemetry.wbc_us;
 }
 
 DecodeError from_message(const handoff_lcm::tick_telemetry_t& msg, TickTelemetry* telemetry, CommandStats* stats) {
@@ -258,6 +268,10 @@ DecodeError from_message(const handoff_lcm::tick_telemetry_t& msg, TickTelemetry
     return DecodeError::kSizeMismatch;
   }
   if (msg.mode < 0 || msg.mode > static_cast<int8_t>(SafetyMode::kDamp)) return DecodeError::kInvalidValue;
+  if (msg.wbc_mode < 0 || msg.wbc_mode > static_cast<int8_t>(WbcMode::kToLocomotion) || msg.wbc_hold < 0 ||
+      msg.wbc_hold > static_cast<int8_t>(WbcHold::kBlending)) {
+    return DecodeError::kInvalidValue;
+  }
   telemetry->time_ns = utime_to_ns(msg.utime);
   telemetry->tick = msg.tick;
   telemetry->mode = static_cast<SafetyMode>(msg.mode);
@@ -275,6 +289,15 @@ DecodeError from_message(const handoff_lcm::tick_telemetry_t& msg, TickTelemetry
   telemetry->cop.h = msg.cop_h;
   telemetry->cop.h_pred_raw = msg.cop_h_pred_raw;
   telemetry->cop.h_pred = msg.cop_h_pred;
+  telemetry->composite = msg.composite;
+  telemetry->wbc.mode = static_cast<WbcMode>(msg.wbc_mode);
+  telemetry->wbc.hold = static_cast<WbcHold>(msg.wbc_hold);
+  telemetry->wbc.blend = msg.wbc_blend;
+  telemetry->wbc.height_target = msg.wbc_height_target;
+  telemetry->wbc.pelvis_height = msg.wbc_pelvis_height;
+  telemetry->wbc.ik_error = {msg.wbc_ik_error[0], msg.wbc_ik_error[1]};
+  telemetry->wbc.wrist_targets_rejected = msg.wbc_wrist_targets_rejected;
+  telemetry->wbc_us = msg.wbc_us;
   if (stats != nullptr) {
     stats->rejected = msg.commands_rejected;
     stats->clamped = msg.commands_clamped;

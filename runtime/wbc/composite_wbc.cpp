@@ -1,0 +1,204 @@
+#include "wbc/composite_wbc.hpp"
+
+#include <mujoco/mujoco.h>
+
+#include "common/robot_model.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace handoff {
+
+const char* to_string(WbcMode mode) {
+  switch (mode) {
+    case WbcMode::kLocomotion: return "locomotion";
+    case WbcMode::kToStance: return "to_stance";
+    case WbcMode::kStance: return "stance";
+    case WbcMode::kToLocomotion: return "to_locomotion";
+  }
+  return "?";
+}
+
+const char* to_string(WbcHold hold) {
+  switch (hold) {
+    case WbcHold::kNone: return "none";
+    case WbcHold::kStance: return "stance";
+    case WbcHold::kRising: return "rising";
+    case WbcHold::kBlending: return "blending";
+  }
+  return "?";
+}
+
+CompositeWbc::CompositeWbc() = default;
+
+CompositeWbc::~CompositeWbc() {
+  ik_.reset();  // borrows the model
+  if (data_ != nullptr) mj_deleteData(data_);
+  if (model_ != nullptr) mj_deleteModel(model_);
+}
+
+void CompositeWbc::configure(const RobotConfig& robot, const PolicyContract& contract) {
+  WbcSpec spec = WbcSpec::parse(contract, robot);
+  if (spec.stance.enabled) {
+    throw ContractError(contract.source_path + ": field 'stance.enabled': the stance is not available in this build");
+  }
+  const std::string path = resolve_model_path(robot.mjcf);
+  mjModel* model = load_robot_model(robot);  // with the payload the robot carries (grippers, compute)
+  if (model_ != nullptr) {
+    ik_.reset();
+    if (data_ != nullptr) mj_deleteData(data_);
+    mj_deleteModel(model_);
+  }
+  model_ = model;
+  data_ = mj_makeData(model_);
+  if (data_ == nullptr) throw ContractError(contract.source_path + ": mj_makeData failed");
+  joint_qadr_.assign(robot.num_joints(), 0);
+  joint_dofadr_.assign(robot.num_joints(), 0);
+  for (int i = 0; i < robot.num_joints(); ++i) {
+    const int j = mj_name2id(model_, mjOBJ_JOINT, robot.joints[i].name.c_str());
+    if (j < 0) throw ContractError(contract.source_path + ": joint '" + robot.joints[i].name + "' is not in " + path);
+    joint_qadr_[i] = model_->jnt_qposadr[j];
+    joint_dofadr_[i] = model_->jnt_dofadr[j];
+  }
+  const int root = mj_name2id(model_, mjOBJ_BODY, spec.arms.root_body.c_str());
+  root_qadr_ = -1;
+  if (root >= 0 && model_->body_jntnum[root] > 0 && model_->jnt_type[model_->body_jntadr[root]] == mjJNT_FREE) {
+    root_qadr_ = model_->jnt_qposadr[model_->body_jntadr[root]];
+  }
+
+  const int n = robot.num_joints();
+  arm_motors_.clear();
+  for (const std::string& joint : spec.arms.joints) arm_motors_.push_back(robot.joint_index(joint));
+  masked_motors_.clear();
+  masked_policy_.clear();
+  for (const std::string& joint : spec.mask.joints) {
+    masked_motors_.push_back(robot.joint_index(joint));
+    for (int i = 0; i < contract.num_actions(); ++i) {
+      if (contract.joint_names[i] == joint) masked_policy_.push_back(i);
+    }
+  }
+  ik_ = std::make_unique<DiffIkArms>(model_, robot.joint_names(), arm_motors_, spec.arms.ready, spec.arms.ik,
+                                     spec.arms.root_body, spec.arms.wrist_bodies);
+  default_pose_ = robot.default_pose();
+  soft_lo_.assign(n, 0.0);
+  soft_hi_.assign(n, 0.0);
+  for (int i = 0; i < n; ++i) {
+    soft_lo_[i] = robot.joints[i].soft_pos_limit[0];
+    soft_hi_[i] = robot.joints[i].soft_pos_limit[1];
+  }
+  contract_kp_.assign(n, 0.0);
+  contract_kd_.assign(n, 0.0);
+  for (int i = 0; i < n; ++i) {
+    contract_kp_[i] = robot.joints[i].kp;
+    contract_kd_[i] = robot.joints[i].kd;
+  }
+  for (int i = 0; i < contract.num_actions(); ++i) {
+    const int motor = robot.joint_index(contract.joint_names[i]);
+    contract_kp_[motor] = contract.kp[i];
+    contract_kd_[motor] = contract.kd[i];
+  }
+  arm_kp_ = contract_kp_;
+  arm_kd_ = contract_kd_;
+  for (int m : arm_motors_) {
+    arm_kp_[m] *= spec.arms.kp_scale;
+    arm_kd_[m] *= spec.arms.kd_scale;
+  }
+  masked_state_.resize(n);
+  masked_action_.assign(contract.num_actions(), 0.0);
+  q_measured_.assign(n, 0.0);
+  status_ = WbcStatus{};
+  status_.height_target = contract.command.hold[kHeight];
+  spec_ = std::move(spec);
+  configured_ = true;
+}
+
+void CompositeWbc::reset(const RobotState& state) {
+  for (size_t i = 0; i < q_measured_.size(); ++i) {
+    q_measured_[i] = std::isfinite(state.q[i]) ? state.q[i] : default_pose_[i];
+  }
+  ik_->reset(spec_.arms.frozen == ArmIkSpec::Frozen::kNominal ? default_pose_.data() : q_measured_.data());
+  const double nominal = status_.height_target;
+  const int64_t rejected = status_.wrist_targets_rejected;
+  status_ = WbcStatus{};
+  status_.height_target = nominal;
+  status_.wrist_targets_rejected = rejected;
+}
+
+const RobotState& CompositeWbc::observed_state(const RobotState& state) {
+  if (masked_motors_.empty()) return state;
+  // Element copies into buffers sized in configure(): no allocation.
+  masked_state_.time_ns = state.time_ns;
+  masked_state_.tick = state.tick;
+  masked_state_.imu = state.imu;
+  std::copy(state.q.begin(), state.q.end(), masked_state_.q.begin());
+  std::copy(state.dq.begin(), state.dq.end(), masked_state_.dq.begin());
+  std::copy(state.tau.begin(), state.tau.end(), masked_state_.tau.begin());
+  for (int m : masked_motors_) {
+    if (spec_.mask.joint_pos == MaskValue::kDefault) masked_state_.q[m] = default_pose_[m];
+    if (spec_.mask.joint_pos == MaskValue::kZero) masked_state_.q[m] = 0.0;
+    if (spec_.mask.joint_vel == MaskValue::kZero) masked_state_.dq[m] = 0.0;
+  }
+  return masked_state_;
+}
+
+const double* CompositeWbc::observed_last_action(const double* last_action) {
+  if (spec_.mask.last_action == MaskValue::kKeep || masked_policy_.empty()) return last_action;
+  std::copy(last_action, last_action + masked_action_.size(), masked_action_.begin());
+  for (int i : masked_policy_) masked_action_[i] = 0.0;
+  return masked_action_.data();
+}
+
+bool CompositeWbc::begin_step(const RobotState& state, const CommandVector& command, CommandVector* base_command) {
+  *base_command = command;
+  status_.mode = WbcMode::kLocomotion;
+  status_.hold = WbcHold::kNone;
+  status_.blend = 0.0;
+  return false;
+}
+
+void CompositeWbc::compose(const RobotState& state, const CommandVector& command, double* targets, double* kp,
+                           double* kd, double* tau_ff) {
+  // The IK reads the measured waist (its frozen joints); a non-finite reading is replaced by
+  // the default so it never reaches the solver (the fault monitor damps on it anyway).
+  for (size_t i = 0; i < q_measured_.size(); ++i) {
+    q_measured_[i] = std::isfinite(state.q[i]) ? state.q[i] : default_pose_[i];
+  }
+  if (!ik_->set_targets(command.data() + kLeftWristX, command.data() + kRightWristX)) {
+    ++status_.wrist_targets_rejected;
+  }
+  const bool nominal = spec_.arms.frozen == ArmIkSpec::Frozen::kNominal;
+  const std::vector<double>& arm = ik_->step(nominal ? default_pose_.data() : q_measured_.data());
+  for (size_t k = 0; k < arm_motors_.size(); ++k) {
+    const int m = arm_motors_[k];
+    targets[m] = std::clamp(arm[k], soft_lo_[m], soft_hi_[m]);
+  }
+  status_.ik_error = ik_->errors();
+  std::copy(arm_kp_.begin(), arm_kp_.end(), kp);
+  std::copy(arm_kd_.begin(), arm_kd_.end(), kd);
+  std::fill(tau_ff, tau_ff + contract_kp_.size(), 0.0);
+  if (spec_.arms.gravity_feedforward) gravity_torques(state, tau_ff);
+}
+
+void CompositeWbc::gravity_torques(const RobotState& state, double* tau_ff) {
+  // Static gravity torques at the measured configuration: the root oriented as the IMU
+  // says (the G1's IMU sits in the pelvis), zero velocities, so mj_rne gives gravity only.
+  std::copy(model_->qpos0, model_->qpos0 + model_->nq, data_->qpos);
+  if (root_qadr_ >= 0) {
+    const std::array<double, 4>& quat = state.imu.quat_wxyz;
+    const double norm = std::sqrt(quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3]);
+    if (std::isfinite(norm) && norm > 0.5) {
+      for (int k = 0; k < 4; ++k) data_->qpos[root_qadr_ + 3 + k] = quat[k] / norm;
+    }
+  }
+  for (size_t i = 0; i < joint_qadr_.size(); ++i) data_->qpos[joint_qadr_[i]] = q_measured_[i];
+  mju_zero(data_->qvel, model_->nv);
+  mj_kinematics(model_, data_);
+  mj_comPos(model_, data_);
+  mj_rne(model_, data_, 0, data_->qfrc_bias);
+  for (int m : arm_motors_) {
+    const double tau = data_->qfrc_bias[joint_dofadr_[m]];
+    tau_ff[m] = std::isfinite(tau) ? tau : 0.0;
+  }
+}
+
+}  // namespace handoff
