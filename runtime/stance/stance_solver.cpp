@@ -1,0 +1,411 @@
+#include "stance/stance_solver.hpp"
+
+#include <mujoco/mujoco.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "common/robot_config.hpp"  // ConfigError
+
+namespace handoff {
+namespace {
+
+using RowMat3 = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
+
+bool finite(const double* v, int n) {
+  for (int i = 0; i < n; ++i) {
+    if (!std::isfinite(v[i])) return false;
+  }
+  return true;
+}
+
+template <size_t N>
+bool finite(const std::array<double, N>& v) {
+  return finite(v.data(), static_cast<int>(N));
+}
+
+Eigen::Matrix3d rot_z(double yaw) {
+  Eigen::Matrix3d R;
+  const double c = std::cos(yaw), s = std::sin(yaw);
+  R << c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0;
+  return R;
+}
+
+void require(bool ok, const std::string& what) {
+  if (!ok) throw ConfigError("stance: " + what);
+}
+
+}  // namespace
+
+StanceSolver::StanceSolver(const mjModel* model, const std::vector<std::string>& motor_joints,
+                           const std::vector<double>& kp, const std::vector<double>& kd, const StanceConfig& config)
+    : model_(model), config_(config) {
+  const StanceConfig& c = config_;
+  require(model_ != nullptr, "no model");
+  require(static_cast<int>(motor_joints.size()) == kJoints, "need 29 motor joints");
+  require(kp.size() == motor_joints.size() && kd.size() == motor_joints.size(), "need one kp and kd per joint");
+  for (size_t i = 0; i < kp.size(); ++i) require(kp[i] > 0.0 && kd[i] >= 0.0, "training gains must be kp > 0, kd >= 0");
+  require(std::isfinite(c.min_height) && std::isfinite(c.max_height) && c.min_height > 0.0 &&
+              c.min_height < c.max_height && c.nominal_height >= c.min_height && c.nominal_height <= c.max_height,
+          "heights must satisfy 0 < min_height <= nominal_height <= max_height");
+  require(c.height_rate > 0.0 && c.policy_dt > 0.0, "height_rate and policy_dt must be positive");
+  for (double s : {c.kp_scale_legs, c.kd_scale_legs, c.kp_scale_waist, c.kd_scale_waist, c.kp_scale_arms,
+                   c.kd_scale_arms}) {
+    require(std::isfinite(s) && s > 0.0, "gain scales must be positive");
+  }
+  require(std::isfinite(c.com_offset_x) && std::abs(c.com_offset_x) < 0.1, "com_offset_x must be within 0.1 m");
+  require(finite(c.waist_targets), "waist_targets must be finite");
+  require(c.com_damping >= 0.0 && c.com_velocity_tau >= 0.0, "com_damping and com_velocity_tau must be >= 0");
+  require(c.max_iters >= 1 && c.tolerance > 0.0 && c.accept_tolerance >= c.tolerance && c.max_step > 0.0,
+          "need max_iters >= 1, 0 < tolerance <= accept_tolerance, max_step > 0");
+
+  require(model_->njnt > 0 && model_->jnt_type[0] == mjJNT_FREE, "model has no free root joint");
+  root_body_ = model_->jnt_bodyid[0];
+  root_qadr_ = model_->jnt_qposadr[0];
+  root_dadr_ = model_->jnt_dofadr[0];
+  for (int i = 0; i < kJoints; ++i) {
+    const int j = mj_name2id(model_, mjOBJ_JOINT, motor_joints[i].c_str());
+    require(j >= 0, "joint '" + motor_joints[i] + "' is not in the model");
+    require(model_->jnt_type[j] == mjJNT_HINGE, "joint '" + motor_joints[i] + "' is not a hinge");
+    qadr_[i] = model_->jnt_qposadr[j];
+    dadr_[i] = model_->jnt_dofadr[j];
+  }
+  auto motor_of = [&](const char* name) {
+    const auto it = std::find(motor_joints.begin(), motor_joints.end(), name);
+    require(it != motor_joints.end(), std::string("no motor joint '") + name + "'");
+    return static_cast<int>(it - motor_joints.begin());
+  };
+  is_arm_.fill(true);
+  for (int k = 0; k < 12; ++k) {
+    leg_[k] = motor_of(kLegJoints[k]);
+    is_arm_[leg_[k]] = false;
+    const int j = mj_name2id(model_, mjOBJ_JOINT, kLegJoints[k]);
+    const bool limited = model_->jnt_limited[j] != 0;
+    leg_lo_[k] = limited ? model_->jnt_range[2 * j] : -mjMAXVAL;
+    leg_hi_[k] = limited ? model_->jnt_range[2 * j + 1] : mjMAXVAL;
+  }
+  for (int k = 0; k < 3; ++k) {
+    waist_[k] = motor_of(kWaistJoints[k]);
+    is_arm_[waist_[k]] = false;
+  }
+  require(c.ankle_pitch_min > std::max(leg_lo_[4], leg_lo_[10]) && c.ankle_pitch_min < 0.0,
+          "ankle_pitch_min must lie between the ankle pitch stop and 0");
+  for (int i = 0; i < kJoints; ++i) {
+    const bool waist = std::find(waist_.begin(), waist_.end(), i) != waist_.end();
+    kp_[i] = kp[i] * (is_arm_[i] ? c.kp_scale_arms : waist ? c.kp_scale_waist : c.kp_scale_legs);
+    kd_[i] = kd[i] * (is_arm_[i] ? c.kd_scale_arms : waist ? c.kd_scale_waist : c.kd_scale_legs);
+  }
+
+  const char* feet[2] = {"left_ankle_roll_link", "right_ankle_roll_link"};
+  for (int k = 0; k < 2; ++k) {
+    foot_body_[k] = mj_name2id(model_, mjOBJ_BODY, feet[k]);
+    require(foot_body_[k] >= 0, std::string("no body ") + feet[k]);
+  }
+  // Sole rectangle from the left foot's capsules (segment end points, bottom = z - radius),
+  // as the CoP filter does; the feet are mirror images.
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e9), hi = Eigen::Vector3d::Constant(-1e9);
+  double radius = 0.0;
+  for (int g = 0; g < model_->ngeom; ++g) {
+    if (model_->geom_bodyid[g] != foot_body_[0] || model_->geom_type[g] != mjGEOM_CAPSULE) continue;
+    double r[9];
+    mju_quat2Mat(r, model_->geom_quat + 4 * g);
+    for (int s = -1; s <= 1; s += 2) {
+      for (int a = 0; a < 3; ++a) {
+        const double p = model_->geom_pos[3 * g + a] + s * r[3 * a + 2] * model_->geom_size[3 * g + 1];
+        lo[a] = std::min(lo[a], p);
+        hi[a] = std::max(hi[a], p);
+      }
+    }
+    radius = model_->geom_size[3 * g];
+  }
+  require(radius > 0.0, "no foot capsules on left_ankle_roll_link");
+  const double sole_z = lo[2] - radius;
+  // Sole centre: middle of the rectangle along the foot, on the foot's axis across it.
+  sole_local_ = Eigen::Vector3d(0.5 * (lo[0] + hi[0]), 0.0, sole_z);
+  corners_local_ << lo[0], lo[1], sole_z, hi[0], lo[1], sole_z, hi[0], hi[1], sole_z, lo[0], hi[1], sole_z;
+
+  data_ = mj_makeData(model_);
+  require(data_ != nullptr, "mj_makeData failed");
+  mj_resetData(model_, data_);  // qvel stays zero: mj_rne then gives gravity only
+  jacp_.assign(3 * model_->nv, 0.0);
+  jacr_.assign(3 * model_->nv, 0.0);
+  jcom_.assign(3 * model_->nv, 0.0);
+  qfrc_.assign(model_->nv, 0.0);
+}
+
+StanceSolver::~StanceSolver() {
+  if (data_ != nullptr) mj_deleteData(data_);
+}
+
+void StanceSolver::set_pose(const double* q_motor, const std::array<double, 4>& quat) {
+  double* qpos = data_->qpos + root_qadr_;
+  qpos[0] = qpos[1] = qpos[2] = 0.0;
+  const double n = std::sqrt(quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3]);
+  for (int a = 0; a < 4; ++a) qpos[3 + a] = quat[a] / n;
+  for (int i = 0; i < kJoints; ++i) data_->qpos[qadr_[i]] = q_motor[i];
+}
+
+void StanceSolver::set_stance_pose(double z, const Vector& x, const double* q_motor) {
+  double* qpos = data_->qpos + root_qadr_;
+  qpos[0] = x[0];
+  qpos[1] = x[1];
+  qpos[2] = z;
+  // Pelvis pitch about the stance frame's y axis only: roll = yaw = 0.
+  qpos[3] = std::cos(0.5 * x[14]);
+  qpos[4] = 0.0;
+  qpos[5] = std::sin(0.5 * x[14]);
+  qpos[6] = 0.0;
+  for (int i = 0; i < kJoints; ++i) data_->qpos[qadr_[i]] = q_motor[i];  // arms as measured
+  for (int k = 0; k < 12; ++k) data_->qpos[qadr_[leg_[k]]] = x[2 + k];
+  for (int k = 0; k < 3; ++k) data_->qpos[qadr_[waist_[k]]] = config_.waist_targets[k];
+  mj_kinematics(model_, data_);
+  mj_comPos(model_, data_);  // subtree_com, cdof for the Jacobians
+}
+
+void StanceSolver::reset(const double* q_motor, const std::array<double, 4>& quat) {
+  ready_ = false;
+  if (q_motor == nullptr || !finite(q_motor, kJoints) || !finite(quat)) return;
+  const double n2 = quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3];
+  if (!(n2 > 0.25)) return;
+  set_pose(q_motor, quat);
+  mj_kinematics(model_, data_);
+  std::array<Eigen::Vector3d, 2> p;
+  std::array<double, 2> yaw{};
+  for (int k = 0; k < 2; ++k) {
+    const Eigen::Map<const RowMat3> R(data_->xmat + 9 * foot_body_[k]);
+    p[k] = Eigen::Map<const Eigen::Vector3d>(data_->xpos + 3 * foot_body_[k]) + R * sole_local_;
+    yaw[k] = std::atan2(R(1, 0), R(0, 0));
+  }
+  // Stance frame: floor under the midpoint of the sole centres, x along the mean heading.
+  const Eigen::Vector3d mid = 0.5 * (p[0] + p[1]);
+  const double yaw_mid = std::atan2(std::sin(yaw[0]) + std::sin(yaw[1]), std::cos(yaw[0]) + std::cos(yaw[1]));
+  const Eigen::Matrix3d Rm = rot_z(yaw_mid);
+  for (int k = 0; k < 2; ++k) {
+    foot_p_[k] = Rm.transpose() * (p[k] - mid);
+    foot_p_[k][2] = 0.0;  // both soles flat on the floor
+    foot_R_[k] = rot_z(yaw[k] - yaw_mid);
+  }
+  com_target_ = Eigen::Vector2d(config_.com_offset_x, 0.0);
+  const Eigen::Vector3d pelvis = Rm.transpose() * (-mid);
+  x_[0] = pelvis[0];
+  x_[1] = pelvis[1];
+  for (int k = 0; k < 12; ++k) x_[2 + k] = q_motor[leg_[k]];
+  x_[14] = 0.0;
+  lean_ = false;
+  have_vcom_ = false;
+  vcom_.setZero();
+  z_ref_ = std::clamp(pelvis_height(q_motor, quat), config_.min_height, config_.max_height);
+  ready_ = true;
+}
+
+void StanceSolver::stance_kinematics(double z, const Vector& x, const double* q_motor,
+                                     std::array<Eigen::Vector3d, 2>* sole, std::array<Eigen::Matrix3d, 2>* rot,
+                                     Eigen::Vector3d* com) {
+  set_stance_pose(z, x, q_motor);
+  for (int k = 0; k < 2; ++k) {
+    const Eigen::Map<const RowMat3> R(data_->xmat + 9 * foot_body_[k]);
+    (*rot)[k] = R;
+    (*sole)[k] = Eigen::Map<const Eigen::Vector3d>(data_->xpos + 3 * foot_body_[k]) + R * sole_local_;
+  }
+  *com = Eigen::Map<const Eigen::Vector3d>(data_->subtree_com + 3 * root_body_);
+}
+
+void StanceSolver::residual(double z, const Vector& x, const double* q_motor, bool lean, Vector* r, Matrix* J) {
+  set_stance_pose(z, x, q_motor);
+  const int nv = model_->nv;
+  // Column c of J is the velocity DoF of unknown c: pelvis x, y (free joint, world frame),
+  // the leg hinges, pelvis pitch (free joint angular y, body frame = stance y while roll and
+  // yaw are zero).
+  int col_dof[kUnknowns];
+  col_dof[0] = root_dadr_;
+  col_dof[1] = root_dadr_ + 1;
+  for (int k = 0; k < 12; ++k) col_dof[2 + k] = dadr_[leg_[k]];
+  col_dof[14] = root_dadr_ + 4;
+  J->setZero();
+  for (int k = 0; k < 2; ++k) {
+    const int b = foot_body_[k];
+    const Eigen::Map<const RowMat3> R(data_->xmat + 9 * b);
+    const Eigen::Vector3d p = Eigen::Map<const Eigen::Vector3d>(data_->xpos + 3 * b) + R * sole_local_;
+    mj_jac(model_, data_, jacp_.data(), jacr_.data(), p.data(), b);
+    const Eigen::Matrix3d E = R * foot_R_[k].transpose();
+    r->segment<3>(6 * k) = p - foot_p_[k];
+    (*r)[6 * k + 3] = 0.5 * (E(2, 1) - E(1, 2));
+    (*r)[6 * k + 4] = 0.5 * (E(0, 2) - E(2, 0));
+    (*r)[6 * k + 5] = 0.5 * (E(1, 0) - E(0, 1));
+    // d/dt 0.5 vee(E - E^T) = 0.5 (tr(E) I - E) w for dE/dt = [w] E.
+    const Eigen::Matrix3d D = 0.5 * (E.trace() * Eigen::Matrix3d::Identity() - E);
+    for (int c = 0; c < kUnknowns; ++c) {
+      const int dof = col_dof[c];
+      const Eigen::Vector3d w(jacr_[dof], jacr_[nv + dof], jacr_[2 * nv + dof]);
+      for (int a = 0; a < 3; ++a) (*J)(6 * k + a, c) = jacp_[a * nv + dof];
+      J->block<3, 1>(6 * k + 3, c) = D * w;
+    }
+  }
+  mj_jacSubtreeCom(model_, data_, jcom_.data(), root_body_);
+  for (int a = 0; a < 2; ++a) {
+    (*r)[12 + a] = data_->subtree_com[3 * root_body_ + a] - com_target_[a];
+    for (int c = 0; c < kUnknowns; ++c) (*J)(12 + a, c) = jcom_[a * nv + col_dof[c]];
+  }
+  if (lean) {
+    (*r)[14] = 0.5 * (x[2 + 4] + x[2 + 10]) - config_.ankle_pitch_min;
+    (*J)(14, 2 + 4) = (*J)(14, 2 + 10) = 0.5;
+  } else {
+    (*r)[14] = x[14];
+    (*J)(14, 14) = 1.0;
+  }
+}
+
+bool StanceSolver::newton(double z, const double* q_motor, bool lean) {
+  const StanceConfig& c = config_;
+  double worst = std::numeric_limits<double>::infinity();
+  for (int it = 0; it <= c.max_iters; ++it) {
+    residual(z, x_, q_motor, lean, &r_, &J_);
+    worst = r_.cwiseAbs().maxCoeff();
+    if (!std::isfinite(worst) || worst < c.tolerance || it == c.max_iters) break;
+    // Levenberg-Marquardt with a tiny damping: the system is square and well conditioned
+    // in the range (knees bent); the damping only guards a straight-knee singularity.
+    H_.noalias() = J_.transpose() * J_;
+    H_.diagonal().array() += 1e-10 + 1e-3 * worst * worst;
+    ldlt_.compute(H_);
+    Vector dx = -ldlt_.solve(J_.transpose() * r_);
+    const double biggest = dx.cwiseAbs().maxCoeff();
+    if (!std::isfinite(biggest)) return false;
+    if (biggest > c.max_step) dx *= c.max_step / biggest;
+    x_ += dx;
+    ++stats_.iterations;
+  }
+  stats_.residual = worst;
+  return std::isfinite(worst) && worst < c.accept_tolerance;
+}
+
+void StanceSolver::measured_dynamics(const double* q_motor, const std::array<double, 4>& quat, const double* dq_motor,
+                                     double* tau_gravity, Eigen::Matrix<double, 3, kJoints>* jcc,
+                                     Eigen::Matrix<double, 6, 1>* v_base) {
+  const int nv = model_->nv;
+  set_pose(q_motor, quat);
+  mj_kinematics(model_, data_);
+  mj_comPos(model_, data_);
+  mj_comVel(model_, data_);  // qvel is zero: cvel = 0, so mj_rne is the gravity force alone
+  mj_rne(model_, data_, 0, qfrc_.data());
+  for (int k = 0; k < 2; ++k) {
+    const int b = foot_body_[k];
+    const Eigen::Map<const RowMat3> R(data_->xmat + 9 * b);
+    const Eigen::Vector3d p = Eigen::Map<const Eigen::Vector3d>(data_->xpos + 3 * b) + R * sole_local_;
+    mj_jac(model_, data_, jacp_.data(), jacr_.data(), p.data(), b);
+    for (int a = 0; a < 3; ++a) {
+      for (int c = 0; c < 6; ++c) {
+        jf_b_(6 * k + a, c) = jacp_[a * nv + root_dadr_ + c];
+        jf_b_(6 * k + 3 + a, c) = jacr_[a * nv + root_dadr_ + c];
+      }
+      for (int i = 0; i < kJoints; ++i) {
+        jf_j_(6 * k + a, i) = jacp_[a * nv + dadr_[i]];
+        jf_j_(6 * k + 3 + a, i) = jacr_[a * nv + dadr_[i]];
+      }
+    }
+  }
+  mj_jacSubtreeCom(model_, data_, jcom_.data(), root_body_);
+  for (int a = 0; a < 3; ++a) {
+    for (int c = 0; c < 6; ++c) jc_b_(a, c) = jcom_[a * nv + root_dadr_ + c];
+    for (int i = 0; i < kJoints; ++i) jc_j_(a, i) = jcom_[a * nv + dadr_[i]];
+  }
+  llt_.compute(jf_b_.transpose() * jf_b_);
+  // Base rows of the static balance g = S^T tau + J_f^T f: the least-norm foot wrenches
+  // that carry the robot's weight; the joint rows give the torques.
+  Eigen::Matrix<double, 6, 1> g_b;
+  for (int c = 0; c < 6; ++c) g_b[c] = qfrc_[root_dadr_ + c];
+  const Eigen::Matrix<double, 12, 1> f = jf_b_ * llt_.solve(g_b);
+  const Eigen::Matrix<double, kJoints, 1> tau_f = jf_j_.transpose() * f;
+  for (int i = 0; i < kJoints; ++i) tau_gravity[i] = qfrc_[dadr_[i]] - tau_f[i];
+  // Feet fixed: J_f,b v_b + J_f,j dq = 0 (least squares) -> v_b = -(J_f,b^T J_f,b)^-1 J_f,b^T J_f,j dq.
+  const Eigen::Matrix<double, 6, kJoints> base_map = llt_.solve(jf_b_.transpose() * jf_j_);
+  if (jcc != nullptr) jcc->noalias() = jc_j_ - jc_b_ * base_map;
+  if (v_base != nullptr && dq_motor != nullptr) {
+    const Eigen::Map<const Eigen::Matrix<double, kJoints, 1>> dq(dq_motor);
+    v_base->noalias() = -base_map * dq;
+  }
+}
+
+bool StanceSolver::solve(double z, const double* q_motor, const double* dq_motor, const std::array<double, 4>& quat,
+                         const std::array<double, 3>& gyro, double* targets, double* kp, double* kd, double* tau_ff) {
+  const StanceConfig& c = config_;
+  ++stats_.calls;
+  // The balance uses the feet-fixed kinematics only; the gyro is checked, not used.
+  if (!ready_ || q_motor == nullptr || dq_motor == nullptr || !std::isfinite(z) || !finite(q_motor, kJoints) ||
+      !finite(dq_motor, kJoints) || !finite(quat) || !finite(gyro) ||
+      !(quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3] > 0.25)) {
+    ++stats_.failures;
+    return false;
+  }
+  const double z_prev = z_ref_;
+  const double step = c.height_rate * c.policy_dt;
+  z_ref_ += std::clamp(std::clamp(z, c.min_height, c.max_height) - z_ref_, -step, step);
+  x_prev_ = x_;
+  const bool lean_prev = lean_;
+  bool ok = newton(z_ref_, q_motor, lean_);
+  // Active set on the ankle: lean once the upright ankles would pass the limit, back upright
+  // once the lean solution would pitch the pelvis backwards.
+  const double ankle = 0.5 * (x_[2 + 4] + x_[2 + 10]);
+  if (ok && ((!lean_ && ankle < c.ankle_pitch_min) || (lean_ && x_[14] < 0.0))) {
+    lean_ = !lean_;
+    ok = newton(z_ref_, q_motor, lean_);
+  }
+  for (int k = 0; ok && k < 12; ++k) ok = x_[2 + k] >= leg_lo_[k] && x_[2 + k] <= leg_hi_[k];
+  if (!ok) {
+    x_ = x_prev_;
+    lean_ = lean_prev;
+    z_ref_ = z_prev;
+    ++stats_.failures;
+    return false;
+  }
+  stats_.lean = lean_;
+
+  tau_g_.fill(0.0);
+  if (c.gravity_feedforward || c.com_damping > 0.0) {
+    measured_dynamics(q_motor, quat, dq_motor, tau_g_.data(), &jcc_, nullptr);
+    if (!c.gravity_feedforward) tau_g_.fill(0.0);
+  }
+  if (c.com_damping > 0.0) {
+    const Eigen::Map<const Eigen::Matrix<double, kJoints, 1>> dq(dq_motor);
+    const Eigen::Vector2d v = jcc_.topRows<2>() * dq;
+    const double alpha = c.com_velocity_tau > 0.0 ? c.policy_dt / (c.com_velocity_tau + c.policy_dt) : 1.0;
+    vcom_ = have_vcom_ ? Eigen::Vector2d(vcom_ + alpha * (v - vcom_)) : v;
+    have_vcom_ = true;
+    // Virtual force on the CoM through the two ankle pitch joints (each carries half).
+    const double force = -c.com_damping * vcom_[0];
+    tau_g_[leg_[4]] += 0.5 * jcc_(0, leg_[4]) * force;
+    tau_g_[leg_[10]] += 0.5 * jcc_(0, leg_[10]) * force;
+  }
+  for (int i = 0; i < kJoints; ++i) {
+    if (!std::isfinite(tau_g_[i])) {
+      ++stats_.failures;
+      return false;
+    }
+  }
+  for (int k = 0; k < 12; ++k) targets[leg_[k]] = x_[2 + k];
+  for (int k = 0; k < 3; ++k) targets[waist_[k]] = c.waist_targets[k];
+  for (int i = 0; i < kJoints; ++i) {
+    kp[i] = kp_[i];
+    kd[i] = kd_[i];
+    tau_ff[i] = is_arm_[i] && !c.arm_gravity_feedforward ? 0.0 : tau_g_[i];
+  }
+  return true;
+}
+
+double StanceSolver::pelvis_height(const double* q_motor, const std::array<double, 4>& quat) {
+  if (q_motor == nullptr || !finite(q_motor, kJoints) || !finite(quat) ||
+      !(quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3] > 0.25)) {
+    return std::numeric_limits<double>::quiet_NaN();
+  }
+  set_pose(q_motor, quat);
+  mj_kinematics(model_, data_);
+  double lowest = std::numeric_limits<double>::infinity();
+  for (int k = 0; k < 2; ++k) {
+    const Eigen::Map<const RowMat3> R(data_->xmat + 9 * foot_body_[k]);
+    const double z0 = data_->xpos[3 * foot_body_[k] + 2];
+    for (int c = 0; c < 4; ++c) lowest = std::min(lowest, z0 + R.row(2).dot(corners_local_.row(c)));
+  }
+  return -lowest;  // the pelvis origin is at height 0 here
+}
+
+}  // namespace handoff
