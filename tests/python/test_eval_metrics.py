@@ -81,3 +81,37 @@ def test_velocity_mae_on_synthetic_data():
 def test_yaw_frame_twist_rotates_world_velocity():
     tw = metrics.yaw_frame_twist(np.array([[0.0, 1.0, 0.0]]), np.array([np.pi / 2]), np.array([0.3]))
     np.testing.assert_allclose(tw, [[1.0, 0.0, 0.3]], atol=1e-12)
+
+
+def test_time_mean_velocity_error_by_hand():
+    # cmd 0.5; v(t) = 0.3, 0.7, 0.5, 0.9: |dv| = 0.2, 0.2, 0.0, 0.4 -> E_t = 0.2,
+    # while the window mean 0.6 is only 0.1 off the command.
+    v = np.array([0.3, 0.7, 0.5, 0.9])
+    assert metrics.time_mean_abs_error(0.5, v) == pytest.approx(0.2)
+    assert metrics.velocity_mae([0.5], [v.mean()]) == pytest.approx(0.1)
+    # A trace that never crosses the command: both forms agree.
+    assert metrics.time_mean_abs_error(1.0, [0.2, 0.4, 0.6]) == pytest.approx(0.6)
+    with pytest.raises(ValueError):
+        metrics.time_mean_abs_error(0.0, [])
+
+
+def test_hull_of_too_few_or_flat_points_is_zero_with_a_reason():
+    for pts, words in ((np.zeros((0, 3)), "0 points"), (np.eye(3), "3 points"),
+                       (np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], float), "plane")):
+        h = metrics.convex_hull(pts)
+        assert h.volume == 0.0 and h.hull is None and words in h.reason
+        assert not h.contains(np.zeros((2, 3))).any()
+        with pytest.raises(ValueError, match="no hull"):
+            metrics.sample_in_hull(h, 3, np.random.default_rng(0))
+    assert metrics.convex_hull(np.vstack([np.eye(3), np.zeros(3)])).reason is None
+
+
+def test_samples_in_a_hull_are_inside_uniform_and_prefix_stable():
+    tet = metrics.convex_hull(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float))
+    pts = metrics.sample_in_hull(tet, 4000, np.random.default_rng(1))
+    assert pts.shape == (4000, 3) and np.all(pts >= 0) and np.all(pts.sum(axis=1) <= 1 + 1e-12)
+    np.testing.assert_allclose(pts.mean(axis=0), [0.25, 0.25, 0.25], atol=0.01)   # the centroid
+    few = metrics.sample_in_hull(tet, 10, np.random.default_rng(1))
+    np.testing.assert_array_equal(few, pts[:10])
+    kept = metrics.sample_in_hull(tet, 50, np.random.default_rng(1), accept=lambda p: p[:, 0] < 0.1)
+    assert np.all(kept[:, 0] < 0.1)

@@ -1,9 +1,12 @@
-"""`handoff eval ...`: velocity sweep, robust workspace, report.
+"""`handoff eval ...`: velocity sweep, robust workspace, kinematic bound, report.
 
   handoff eval velocity  --policy NAME_OR_PATH [--adapter ik|ik-mink] --out DIR [--points-per-axis N]
-  handoff eval workspace --policy NAME_OR_PATH [--adapter ik|ik-mink] --out DIR [--discovery N] [--accuracy M] [--seed 42]
-  handoff eval report DIR... [--out DIR]
+  handoff eval workspace --policy NAME_OR_PATH [--adapter ik|ik-mink] --out DIR [--discovery N] [--accuracy M]
+                         [--seed 42] [--accuracy-targets discovered-hull|uniform-box] [--kinematic-bound DIR|none]
+  handoff eval kinematic-bound --out DIR [the workspace protocol's target options]
+  handoff eval report DIR... [--out DIR]        (a DIR of result folders, e.g. results/, gives every row)
   handoff eval throughput [--policy NAME] [--seconds S] [--adapter A] [--workers N]
+Common to velocity and workspace: --cop-filter auto|on|off, --fixed-arm-targets POSE, --label NAME.
 """
 
 from __future__ import annotations
@@ -11,8 +14,27 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
-from handoff_tools.eval.parallel import ADAPTERS
+from handoff_tools.eval.parallel import ADAPTERS, COP_FILTER_SETTINGS
+
+
+def _target_options(p) -> None:
+    """The workspace protocol's target-set options, shared by a controller's run and the bound's."""
+    p.add_argument("--discovery", type=int, default=2000)
+    p.add_argument("--accuracy", type=int, default=400)
+    p.add_argument("--seed", type=int, default=42)
+    p.add_argument("--pairing", choices=["mirrored", "independent"], default="mirrored")
+    p.add_argument("--hull-points", choices=["targets_feasible", "reached_feasible"], default="targets_feasible")
+    p.add_argument("--accuracy-targets", choices=["discovered-hull", "uniform-box"], default="discovered-hull",
+                   help="discovered-hull (default): accuracy targets drawn inside the hull the discovery trials "
+                        "reached feasibly, Feas. over them; uniform-box: uniform in the box like discovery")
+    p.add_argument("--combine", choices=["pooled", "split"], default=None,
+                   help="uniform-box only: pooled (its default) scores discovery + accuracy as one set, split takes "
+                        "the hull from discovery and Feas. from accuracy (discovered-hull is always split)")
+    p.add_argument("--fresh", action="store_true", help="discard trials already in --out")
+    p.add_argument("--score-only", action="store_true",
+                   help="run nothing: score the trials already in --out (a partial run is marked so)")
 
 
 def add_eval_parser(sub) -> None:
@@ -25,6 +47,13 @@ def add_eval_parser(sub) -> None:
                        help="ik: differential-IK arms (compiled head); ik-mink: the same IK through mink (slower)")
         p.add_argument("--out", required=True, help="output directory")
         p.add_argument("--workers", type=int, default=None, help="worker processes (default min(2, CPUs))")
+        p.add_argument("--cop-filter", choices=COP_FILTER_SETTINGS, default="auto",
+                       help="the deploy CoP filter: auto (default) = off for an adapted-interface baseline (IK "
+                            "adapter or fixed arm targets), as in the paper, else the runtime config's setting")
+        p.add_argument("--fixed-arm-targets", default=None, metavar="POSE",
+                       help="hold the arm joints at POSE instead of the policy's targets (with --adapter none): "
+                            "default | ready | ik:X,Y,Z | 14 comma-separated angles (rad, motor order)")
+        p.add_argument("--label", default=None, help="the report row's name (default: from policy and options)")
 
     v = evs.add_parser("velocity", help="per-axis velocity sweep")
     common(v)
@@ -35,12 +64,7 @@ def add_eval_parser(sub) -> None:
 
     w = evs.add_parser("workspace", help="robust bilateral workspace")
     common(w)
-    w.add_argument("--discovery", type=int, default=2000)
-    w.add_argument("--accuracy", type=int, default=400)
-    w.add_argument("--seed", type=int, default=42)
-    w.add_argument("--pairing", choices=["mirrored", "independent"], default="mirrored")
-    w.add_argument("--hull-points", choices=["targets_feasible", "reached_feasible"], default="targets_feasible")
-    w.add_argument("--combine", choices=["pooled", "split"], default="pooled")
+    _target_options(w)
     w.add_argument("--target-ramp", type=float, default=0.0, metavar="S",
                    help="ramp the wrist targets from the hold over the first S s of settle (0 = the paper's "
                         "instant switch, the default)")
@@ -48,13 +72,18 @@ def add_eval_parser(sub) -> None:
                    help="IK output low-pass time constant in s (0 = off, the default; ~0.2 FALCON-style)")
     w.add_argument("--no-early-stop", dest="early_stop", action="store_false",
                    help="run every trial to the end (same feasibility; full-length diagnostic columns)")
-    w.add_argument("--fresh", action="store_true", help="discard trials already in --out")
-    w.add_argument("--score-only", action="store_true",
-                   help="run nothing: score the trials already in --out (a partial run is marked so)")
+    w.add_argument("--kinematic-bound", default=None, metavar="DIR",
+                   help="where the ideal kinematic controller's run of the same protocol is (reused) or goes "
+                        "(default OUT/kinematic_bound; 'none' leaves the bound out)")
+
+    k = evs.add_parser("kinematic-bound", help="the workspace protocol for an ideal kinematic controller")
+    k.add_argument("--out", required=True, help="output directory")
+    k.add_argument("--workers", type=int, default=None, help="worker processes (default min(2, CPUs))")
+    _target_options(k)
 
     r = evs.add_parser("report", help="Markdown + HTML table of result directories")
     r.add_argument("dirs", nargs="+", metavar="DIR")
-    r.add_argument("--out", default=None, help="where report.md/html go (default the first DIR)")
+    r.add_argument("--out", default=None, help="where report.md/html go (default the first result folder)")
 
     t = evs.add_parser("throughput", help="episode vs raw MuJoCo stepping rate")
     t.add_argument("--policy", default="holosoma-g1-walk")
@@ -63,36 +92,45 @@ def add_eval_parser(sub) -> None:
     t.add_argument("--workers", type=int, default=2, help="concurrent processes (the protocol uses 2)")
 
 
-def cmd_eval(args: argparse.Namespace) -> int:
+def _protocol(args, **dynamics):
+    from handoff_tools.eval.workspace import WorkspaceProtocol
+    return WorkspaceProtocol(discovery=args.discovery, accuracy=args.accuracy, seed=args.seed, pairing=args.pairing,
+                             hull_points=args.hull_points, accuracy_targets=args.accuracy_targets,
+                             combine=args.combine, **dynamics)
+
+
+SUMMARY_KEYS = ("feasible_frac", "hull_vol_m3", "robust_ws_m3", "hull_reason", "trials", "trials_expected", "complete")
+
+
+def _run(args: argparse.Namespace) -> int:
     if args.eval_command == "velocity":
         from handoff_tools.eval.velocity import VelocityProtocol, run_velocity
         rep = run_velocity(args.policy, args.out, args.adapter,
                            VelocityProtocol(points_per_axis=args.points_per_axis, warmup_s=args.warmup,
-                                            settle_s=args.settle, measure_s=args.measure), args.workers)
-        print(json.dumps({"mae": rep["mae"], "falls": rep["falls"]}))
+                                            settle_s=args.settle, measure_s=args.measure), args.workers,
+                           cop_filter=args.cop_filter, fixed_arm_targets=args.fixed_arm_targets, label=args.label)
+        print(json.dumps({"mae": rep["mae"], "mae_of_mean": rep["mae_of_mean"], "falls": rep["falls"]}))
         return 0
     if args.eval_command == "workspace":
-        from handoff_tools.eval.workspace import WorkspaceError, WorkspaceProtocol, run_workspace
-        try:
-            rep = run_workspace(args.policy, args.out, args.adapter,
-                                WorkspaceProtocol(discovery=args.discovery, accuracy=args.accuracy, seed=args.seed,
-                                                  pairing=args.pairing, hull_points=args.hull_points,
-                                                  combine=args.combine, target_ramp_s=args.target_ramp,
-                                                  early_stop=args.early_stop), args.workers, fresh=args.fresh,
-                                ik_lowpass_tau_s=args.ik_lowpass, score_only=args.score_only)
-        except WorkspaceError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-        print(json.dumps({k: rep[k] for k in ("feasible_frac", "hull_vol_m3", "robust_ws_m3", "trials",
-                                              "trials_expected", "complete")}))
+        from handoff_tools.eval.workspace import run_workspace
+        bound = args.kinematic_bound
+        bound = None if bound == "none" else Path(bound) if bound else Path(args.out) / "kinematic_bound"
+        rep = run_workspace(args.policy, args.out, args.adapter,
+                            _protocol(args, target_ramp_s=args.target_ramp, early_stop=args.early_stop),
+                            args.workers, fresh=args.fresh, ik_lowpass_tau_s=args.ik_lowpass,
+                            score_only=args.score_only, cop_filter=args.cop_filter,
+                            fixed_arm_targets=args.fixed_arm_targets, label=args.label, kinematic_bound=bound)
+        print(json.dumps({k: rep[k] for k in (*SUMMARY_KEYS, "kinematic_bound") if k in rep}))
+        return 0
+    if args.eval_command == "kinematic-bound":
+        from handoff_tools.eval.kinematic import run_kinematic_bound
+        rep = run_kinematic_bound(args.out, _protocol(args), args.workers, fresh=args.fresh,
+                                  score_only=args.score_only)
+        print(json.dumps({k: rep[k] for k in SUMMARY_KEYS}))
         return 0
     if args.eval_command == "report":
         from handoff_tools.eval.report import write_report
-        try:
-            md, html = write_report(args.dirs, args.out)
-        except FileNotFoundError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
+        md, html = write_report(args.dirs, args.out)
         print(md.read_text())
         print(f"wrote {md} and {html}")
         return 0
@@ -102,3 +140,12 @@ def cmd_eval(args: argparse.Namespace) -> int:
                          indent=1))
         return 0
     return 2
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from handoff_tools.robot.config import ConfigError
+    try:
+        return _run(args)
+    except (ConfigError, FileNotFoundError) as exc:      # EvalError, WorkspaceError, ContractError
+        print(f"error: {exc}", file=sys.stderr)
+        return 2

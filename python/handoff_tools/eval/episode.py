@@ -134,6 +134,9 @@ class EpisodeConfig:
     # posture, and the trials' drift/errors change by cm (C++ path only).
     band_level_stiffness: float = 0.0
     band_level_damping: float = 0.0
+    # The deploy CoP filter (runtime_yaml's controller.cop_filter.enabled) overridden:
+    # None keeps the file's setting (eval.parallel.EpisodeSpec decides per controller).
+    cop_filter: bool | None = None
 
 
 class Episode:
@@ -152,6 +155,8 @@ class Episode:
         self.contract_path = Path(resolve_policy(cfg.policy))
         self.contract = rt.PolicyContract.load(str(self.contract_path))
         self.controller_config = rt.ControllerConfig.load(str(cfg.runtime_yaml))
+        if cfg.cop_filter is not None:
+            self.controller_config.cop_filter.enabled = bool(cfg.cop_filter)
         if abs(self.controller_config.tracker_rate_hz - cfg.physics_hz) > 1e-9:
             raise EpisodeError("the episode steps physics once per tracker tick: physics_hz must equal "
                                f"tracker_rate_hz ({self.controller_config.tracker_rate_hz})")

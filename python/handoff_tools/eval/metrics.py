@@ -16,12 +16,22 @@ DRIFT_LIMIT_M = 0.25
 
 
 def velocity_mae(commanded: np.ndarray, realized: np.ndarray) -> float:
-    """Mean |cmd - realized| over commands (the paper's |dv| for one axis)."""
+    """Mean over commands of |cmd - realized| (with `realized` the window-mean velocity this
+    is the "of-mean" form; with per-command time-mean errors see `time_mean_abs_error`)."""
     commanded = np.asarray(commanded, dtype=float)
     realized = np.asarray(realized, dtype=float)
     if commanded.shape != realized.shape or commanded.size == 0:
         raise ValueError(f"need equal non-empty shapes, got {commanded.shape} and {realized.shape}")
     return float(np.mean(np.abs(commanded - realized)))
+
+
+def time_mean_abs_error(commanded: float, velocity: np.ndarray) -> float:
+    """E_t |cmd - v(t)| over one command's measured samples: the paper's per-command error.
+    Never below |cmd - mean v| (Jensen), equal when v does not cross cmd."""
+    velocity = np.asarray(velocity, dtype=float).reshape(-1)
+    if velocity.size == 0:
+        raise ValueError("no measured samples")
+    return float(np.mean(np.abs(float(commanded) - velocity)))
 
 
 def yaw_frame_twist(base_lin_vel_world: np.ndarray, yaw: np.ndarray, gyro_z: np.ndarray) -> np.ndarray:
@@ -60,15 +70,66 @@ def trial_feasible(left_err, right_err, fell: bool, drift: float,
     return (not fell) and drift < drift_limit and wrists_within_tolerance(left_err, right_err, tolerance)
 
 
+@dataclass(frozen=True)
+class Hull:
+    """A convex hull of 3-D points, or why there is none (`hull` None, volume 0)."""
+    volume: float
+    hull: ConvexHull | None
+    reason: str | None
+    points: int
+
+    def contains(self, p: np.ndarray, eps: float = 1e-9) -> np.ndarray:
+        """Which rows of `p` (N, 3) lie inside (or on) the hull; none when there is no hull."""
+        p = np.asarray(p, dtype=float).reshape(-1, 3)
+        if self.hull is None:
+            return np.zeros(len(p), bool)
+        eq = self.hull.equations          # n.x + c <= 0 inside
+        return np.all(p @ eq[:, :3].T + eq[:, 3] <= eps, axis=1)
+
+
+def convex_hull(points: np.ndarray) -> Hull:
+    """The hull of `points`, with a reason instead of an exception when it has no volume
+    (fewer than 4 points, or all on one plane/line)."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    n = len(points)
+    if n < 4:
+        return Hull(0.0, None, f"{n} point{'s' if n != 1 else ''}: a hull needs at least 4", n)
+    try:
+        h = ConvexHull(points)
+    except QhullError:
+        return Hull(0.0, None, f"{n} points, all on one plane or line: no volume", n)
+    return Hull(float(h.volume), h, None, n)
+
+
 def hull_volume(points: np.ndarray) -> float:
     """Convex-hull volume of 3-D points; 0 for fewer than 4 or degenerate (coplanar) points."""
-    points = np.asarray(points, dtype=float).reshape(-1, 3)
-    if len(points) < 4:
-        return 0.0
-    try:
-        return float(ConvexHull(points).volume)
-    except QhullError:
-        return 0.0
+    return convex_hull(points).volume
+
+
+def sample_in_hull(hull: Hull, n: int, rng: np.random.Generator, accept=None, chunk: int = 1024,
+                   max_chunks: int = 10000) -> np.ndarray:
+    """`n` points uniform inside `hull`, by rejection from its bounding box. Candidates are
+    drawn in fixed-size chunks and kept in order, so the first n points for a given rng
+    state are a prefix of the first m > n. `accept(points) -> mask` adds a condition
+    (e.g. the mirrored point is inside too). Raises ValueError without a hull or when
+    `max_chunks` chunks do not yield n points."""
+    if hull.hull is None:
+        raise ValueError(f"no hull to sample from: {hull.reason}")
+    pts = hull.hull.points[hull.hull.vertices]
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    out, have = [], 0
+    for _ in range(max_chunks):
+        if have >= n:
+            break
+        c = lo + rng.random((chunk, 3)) * (hi - lo)
+        ok = hull.contains(c)
+        if accept is not None:
+            ok &= accept(c)
+        out.append(c[ok])
+        have += int(ok.sum())
+    if have < n:
+        raise ValueError(f"{max_chunks} x {chunk} candidates gave {have} of {n} points inside the hull")
+    return np.concatenate(out)[:n] if out else np.zeros((0, 3))
 
 
 def forward_half(points: np.ndarray) -> np.ndarray:

@@ -12,13 +12,19 @@ import os
 import sys
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable, Iterator
+
+from handoff_tools.eval.errors import EvalError
 
 _EPISODE = None
 # Adapter name -> IK head backend (python/handoff_tools/eval/ik_adapter.py): the compiled head
 # runs inside the C++ stepper; the mink head is the reference it is tested against.
 IK_ADAPTERS = {"ik": "compiled", "ik-mink": "mink"}
 ADAPTERS = ("none", *IK_ADAPTERS)
+
+
+COP_FILTER_SETTINGS = ("auto", "on", "off")
 
 
 def adapter_factory(adapter: str, ik_lowpass_tau_s: float = 0.0):
@@ -31,16 +37,80 @@ def adapter_factory(adapter: str, ik_lowpass_tau_s: float = 0.0):
     return ik_adapter_factory(IKConfig(lowpass_tau_s=ik_lowpass_tau_s), IK_ADAPTERS[adapter])
 
 
+def deploy_cop_filter_enabled(runtime_yaml: Path | None = None) -> bool:
+    """`controller.cop_filter.enabled` of the runtime configuration the episodes load."""
+    import yaml
+
+    from handoff_tools.eval.episode import DEFAULT_RUNTIME_YAML
+    data = yaml.safe_load(Path(runtime_yaml or DEFAULT_RUNTIME_YAML).read_text()) or {}
+    return bool(((data.get("controller") or {}).get("cop_filter") or {}).get("enabled", False))
+
+
 @dataclass(frozen=True)
 class EpisodeSpec:
-    """What a worker needs to build its Episode (picklable)."""
+    """What a worker needs to build its Episode (picklable), and how the controller under
+    evaluation is described in the result JSONs (`describe`)."""
     policy: str
     adapter: str = "none"           # "none" | "ik" (compiled head) | "ik-mink" (mink reference head)
     ik_lowpass_tau_s: float = 0.0
+    # The deploy CoP filter: "auto" = off for an adapted-interface baseline (arms not the
+    # policy's: an IK adapter or fixed arm targets), as the paper ran its baselines, and
+    # the runtime configuration's setting for a native policy; "on" / "off" force it.
+    cop_filter: str = "auto"
+    fixed_arm_targets: str | None = None    # arms.FixedArms POSE instead of the adapter's / policy's
+
+    def validate(self) -> None:
+        if self.adapter not in ADAPTERS:
+            raise EvalError(f"adapter: one of {', '.join(ADAPTERS)}, got {self.adapter!r}")
+        if self.cop_filter not in COP_FILTER_SETTINGS:
+            raise EvalError(f"--cop-filter: one of {', '.join(COP_FILTER_SETTINGS)}, got {self.cop_filter!r}")
+        if self.fixed_arm_targets is not None:
+            from handoff_tools.eval.arms import check_pose_spec
+            check_pose_spec(self.fixed_arm_targets)
+            if self.adapter != "none":
+                raise EvalError("--fixed-arm-targets holds the arms itself: use it with --adapter none, "
+                                f"not {self.adapter}")
+
+    @property
+    def adapted_interface(self) -> bool:
+        """The policy's arm targets are replaced (an IK head or fixed targets)."""
+        return self.adapter != "none" or self.fixed_arm_targets is not None
+
+    def cop_filter_enabled(self) -> bool:
+        if self.cop_filter == "auto":
+            return False if self.adapted_interface else deploy_cop_filter_enabled()
+        return self.cop_filter == "on"
+
+    def cop_filter_choice(self) -> str:
+        on = self.cop_filter_enabled()
+        if self.cop_filter != "auto":
+            why = f"--cop-filter {self.cop_filter}"
+        elif self.adapted_interface:
+            why = "adapted-interface baseline: the paper applies the deploy filter to its own controller only"
+        else:
+            why = "native policy: the deploy setting (config/runtime/sim.yaml controller.cop_filter)"
+        return f"{'on' if on else 'off'} ({why})"
+
+    def describe(self) -> dict:
+        """The controller block of velocity.json / workspace.json (report rows group on it)."""
+        arms = "policy"
+        if self.fixed_arm_targets is not None:
+            arms = f"fixed: {self.fixed_arm_targets}"
+        elif self.adapter in IK_ADAPTERS:
+            arms = f"differential IK ({IK_ADAPTERS[self.adapter]} head)"
+        return {"policy": self.policy, "adapter": self.adapter, "ik_head": IK_ADAPTERS.get(self.adapter),
+                "ik_lowpass_tau_s": self.ik_lowpass_tau_s, "arms": arms, "cop_filter": self.cop_filter_enabled()}
 
     def build(self):
         from handoff_tools.eval.episode import Episode, EpisodeConfig
-        return Episode(EpisodeConfig(policy=self.policy), adapter_factory(self.adapter, self.ik_lowpass_tau_s))
+        factory = adapter_factory(self.adapter, self.ik_lowpass_tau_s)
+        if self.fixed_arm_targets is not None:
+            from handoff_tools.eval.arms import FixedArms
+            spec = self.fixed_arm_targets
+
+            def factory(episode):
+                return FixedArms(episode, spec)
+        return Episode(EpisodeConfig(policy=self.policy, cop_filter=self.cop_filter_enabled()), factory)
 
 
 def _init(spec: EpisodeSpec) -> None:
