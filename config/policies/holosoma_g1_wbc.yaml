@@ -64,3 +64,26 @@ arms:
     max_iters: 30
     max_step_rad: 0.1             # per-iteration step clamp: Gauss-Newton overshoots far targets
     lowpass_tau_s: 0.0
+
+# Root height. Standing still without stepping is an inverted pendulum on the ankles: the
+# walker balances by stepping, a fixed pose at the training gains falls. The stance solution
+# (runtime/stance/stance_solver.hpp) keeps the feet where they were, puts the pelvis at z and
+# the CoM over the middle of the support, and holds it with gravity compensation (both feet
+# carrying the weight), sagittal CoM damping and stiffer legs. docs/composite_controller.md
+# explains every number.
+stance:
+  enabled: true
+  nominal_height: 0.76     # m, the walker's pelvis height (= command.hold z)
+  min_height: 0.55         # m: held from 0.45 in tests; below ~0.63 the torso leans forward
+                           # (ankle dorsiflexion limit), 0.40 rad at 0.55
+  max_height: 0.78         # m: knees nearly straight above
+  velocity_gate: 0.1       # ||(vx, vy, wz)|| below this counts as standing (the paper's context gate)
+  height_gate: 0.02        # m: z this far below nominal hands the legs to the stance
+  blend_s: 0.5             # s: walker <-> stance blend of targets, gains and feed-forward
+  return_tolerance: 0.03   # m: measured pelvis this close to nominal lets the walker take over
+  height_rate: 0.25        # m/s: the pelvis target moves no faster (quasi-static CoM)
+  kp_scale_legs: 3.0       # x3 survives a 40 N, 0.2 s sideways push at 0.60 m (x2 falls)
+  kd_scale_legs: 1.75      # ~sqrt(3): the same damping ratio per joint
+  kp_scale_waist: 2.0      # the waist carries the upper body in the lean
+  kd_scale_waist: 1.4
+  com_damping: 200.0       # N s/m through the ankle pitch joints: the ~0.4 Hz sway settles in ~1 s

@@ -39,9 +39,6 @@ CompositeWbc::~CompositeWbc() {
 
 void CompositeWbc::configure(const RobotConfig& robot, const PolicyContract& contract) {
   WbcSpec spec = WbcSpec::parse(contract, robot);
-  if (spec.stance.enabled) {
-    throw ContractError(contract.source_path + ": field 'stance.enabled': the stance is not available in this build");
-  }
   const std::string path = resolve_model_path(robot.mjcf);
   mjModel* model = load_robot_model(robot);  // with the payload the robot carries (grippers, compute)
   if (model_ != nullptr) {
@@ -106,22 +103,57 @@ void CompositeWbc::configure(const RobotConfig& robot, const PolicyContract& con
   masked_state_.resize(n);
   masked_action_.assign(contract.num_actions(), 0.0);
   q_measured_.assign(n, 0.0);
+  dq_measured_.assign(n, 0.0);
+  stance_.reset();
+  body_motors_.clear();
+  if (spec.stance.enabled) {
+    stance_ = std::make_unique<StanceSolver>(model_, robot.joint_names(), contract_kp_, contract_kd_,
+                                             spec.stance.solver);
+    for (int m = 0; m < n; ++m) {
+      if (std::find(arm_motors_.begin(), arm_motors_.end(), m) == arm_motors_.end()) body_motors_.push_back(m);
+    }
+  }
+  stance_q_.assign(n, 0.0);
+  stance_kp_ = contract_kp_;
+  stance_kd_ = contract_kd_;
+  stance_ff_.assign(n, 0.0);
   status_ = WbcStatus{};
-  status_.height_target = contract.command.hold[kHeight];
+  nominal_height_ = contract.command.hold[kHeight];
+  status_.height_target = nominal_height_;
   spec_ = std::move(spec);
   configured_ = true;
 }
 
-void CompositeWbc::reset(const RobotState& state) {
+void CompositeWbc::measure(const RobotState& state) {
+  // Non-finite readings never reach the solvers (the fault monitor damps on them anyway).
   for (size_t i = 0; i < q_measured_.size(); ++i) {
     q_measured_[i] = std::isfinite(state.q[i]) ? state.q[i] : default_pose_[i];
+    dq_measured_[i] = std::isfinite(state.dq[i]) ? state.dq[i] : 0.0;
   }
+}
+
+double CompositeWbc::blend_weight() const {
+  const double span = spec_.stance.blend_s;
+  const double x = span > 0.0 ? std::clamp(blend_time_ / span, 0.0, 1.0) : 1.0;
+  const double smooth = x * x * (3.0 - 2.0 * x);  // no step in target or gain at either end
+  switch (status_.mode) {
+    case WbcMode::kLocomotion: return 0.0;
+    case WbcMode::kToStance: return smooth;
+    case WbcMode::kStance: return 1.0;
+    case WbcMode::kToLocomotion: return 1.0 - smooth;
+  }
+  return 0.0;
+}
+
+void CompositeWbc::reset(const RobotState& state) {
+  measure(state);
+  blend_time_ = 0.0;
   ik_->reset(spec_.arms.frozen == ArmIkSpec::Frozen::kNominal ? default_pose_.data() : q_measured_.data());
-  const double nominal = status_.height_target;
-  const int64_t rejected = status_.wrist_targets_rejected;
+  const WbcStatus counters = status_;
   status_ = WbcStatus{};
-  status_.height_target = nominal;
-  status_.wrist_targets_rejected = rejected;
+  status_.height_target = nominal_height_;
+  status_.wrist_targets_rejected = counters.wrist_targets_rejected;
+  status_.stance_failures = counters.stance_failures;
 }
 
 const RobotState& CompositeWbc::observed_state(const RobotState& state) {
@@ -150,19 +182,76 @@ const double* CompositeWbc::observed_last_action(const double* last_action) {
 
 bool CompositeWbc::begin_step(const RobotState& state, const CommandVector& command, CommandVector* base_command) {
   *base_command = command;
-  status_.mode = WbcMode::kLocomotion;
-  status_.hold = WbcHold::kNone;
-  status_.blend = 0.0;
-  return false;
+  measure(state);
+  if (!stance_) {
+    status_.mode = WbcMode::kLocomotion;
+    status_.hold = WbcHold::kNone;
+    status_.blend = 0.0;
+    return false;
+  }
+  const StanceSpec& st = spec_.stance;
+  const double dt = st.solver.policy_dt;
+  const double speed = std::sqrt(command[kVx] * command[kVx] + command[kVy] * command[kVy] + command[kWz] * command[kWz]);
+  const bool moving = speed >= st.velocity_gate;
+  const double z = std::clamp(command[kHeight], st.min_height, st.max_height);
+  const bool low = st.nominal_height - z > st.height_gate;
+  status_.pelvis_height = stance_->pelvis_height(q_measured_.data(), state.imu.quat_wxyz);
+  bool restart = false;
+  switch (status_.mode) {
+    case WbcMode::kLocomotion:
+      if (low && !moving) {
+        stance_->reset(q_measured_.data(), state.imu.quat_wxyz);
+        std::copy(q_measured_.begin(), q_measured_.end(), stance_q_.begin());
+        std::copy(contract_kp_.begin(), contract_kp_.end(), stance_kp_.begin());
+        std::copy(contract_kd_.begin(), contract_kd_.end(), stance_kd_.begin());
+        std::fill(stance_ff_.begin(), stance_ff_.end(), 0.0);
+        entry_height_ = std::isfinite(status_.pelvis_height) ? status_.pelvis_height : st.nominal_height;
+        status_.mode = WbcMode::kToStance;
+        blend_time_ = 0.0;
+      }
+      break;
+    case WbcMode::kToStance:
+      blend_time_ += dt;
+      if (blend_time_ >= st.blend_s) status_.mode = WbcMode::kStance;
+      break;
+    case WbcMode::kStance:
+      // NaN height (bad IMU/joints) compares false: stays in stance, the safe side.
+      if ((!low || moving) && status_.pelvis_height >= st.nominal_height - st.return_tolerance) {
+        status_.mode = WbcMode::kToLocomotion;
+        blend_time_ = 0.0;
+        restart = true;  // the base policy restarts as at POLICY entry, from an upright pose
+      }
+      break;
+    case WbcMode::kToLocomotion:
+      blend_time_ += dt;
+      if (blend_time_ >= st.blend_s) status_.mode = WbcMode::kLocomotion;
+      break;
+  }
+  // The stance's height: the entry height until the walker has let go, then the command,
+  // nominal whenever a velocity waits or the walker is taking over again.
+  switch (status_.mode) {
+    case WbcMode::kLocomotion: status_.height_target = st.nominal_height; break;
+    case WbcMode::kToStance: status_.height_target = entry_height_; break;
+    case WbcMode::kStance: status_.height_target = (low && !moving) ? z : st.nominal_height; break;
+    case WbcMode::kToLocomotion: status_.height_target = st.nominal_height; break;
+  }
+  if (status_.mode == WbcMode::kLocomotion) {
+    status_.hold = WbcHold::kNone;
+  } else {
+    status_.hold = status_.mode == WbcMode::kToLocomotion ? WbcHold::kBlending
+                   : moving                               ? WbcHold::kRising
+                                                          : WbcHold::kStance;
+    (*base_command)[kVx] = 0.0;
+    (*base_command)[kVy] = 0.0;
+    (*base_command)[kWz] = 0.0;
+  }
+  status_.blend = blend_weight();
+  return restart;
 }
 
 void CompositeWbc::compose(const RobotState& state, const CommandVector& command, double* targets, double* kp,
                            double* kd, double* tau_ff) {
-  // The IK reads the measured waist (its frozen joints); a non-finite reading is replaced by
-  // the default so it never reaches the solver (the fault monitor damps on it anyway).
-  for (size_t i = 0; i < q_measured_.size(); ++i) {
-    q_measured_[i] = std::isfinite(state.q[i]) ? state.q[i] : default_pose_[i];
-  }
+  measure(state);
   if (!ik_->set_targets(command.data() + kLeftWristX, command.data() + kRightWristX)) {
     ++status_.wrist_targets_rejected;
   }
@@ -177,6 +266,19 @@ void CompositeWbc::compose(const RobotState& state, const CommandVector& command
   std::copy(arm_kd_.begin(), arm_kd_.end(), kd);
   std::fill(tau_ff, tau_ff + contract_kp_.size(), 0.0);
   if (spec_.arms.gravity_feedforward) gravity_torques(state, tau_ff);
+  if (!stance_ || status_.mode == WbcMode::kLocomotion) return;
+  // On a failed solve the previous solution, gains and feed-forward stay (never zeroed).
+  const bool solved = stance_->solve(status_.height_target, q_measured_.data(), dq_measured_.data(),
+                                     state.imu.quat_wxyz, state.imu.gyro, stance_q_.data(), stance_kp_.data(),
+                                     stance_kd_.data(), stance_ff_.data());
+  if (!solved) ++status_.stance_failures;
+  const double w = status_.blend;
+  for (int m : body_motors_) {
+    targets[m] = std::clamp((1.0 - w) * targets[m] + w * stance_q_[m], soft_lo_[m], soft_hi_[m]);
+    kp[m] = (1.0 - w) * kp[m] + w * stance_kp_[m];
+    kd[m] = (1.0 - w) * kd[m] + w * stance_kd_[m];
+    tau_ff[m] = w * stance_ff_[m];
+  }
 }
 
 void CompositeWbc::gravity_torques(const RobotState& state, double* tau_ff) {

@@ -5,7 +5,15 @@
 //    never push it out of the range it was trained on.
 //  - The arms come from the differential IK toward pL, pR (pelvis frame), run once per
 //    policy step from the measured joints; a non-finite wrist target keeps the last one.
-//  - The root height z: see stance_blend.hpp (legs and waist blend to a stance solution).
+//  - The root height z: with no velocity commanded (||(vx, vy, wz)|| < stance.velocity_gate)
+//    and z more than stance.height_gate below nominal, legs and waist blend over
+//    stance.blend_s from the base policy to the stance solution (stance/stance_solver.hpp:
+//    feet where they were, pelvis at z, CoM over the middle of the support, stance gains and
+//    gravity feed-forward); the height is held at the entry height until the blend is done.
+//    A velocity command while low first brings the pelvis back to nominal (velocity held at
+//    zero, hold = rising); within stance.return_tolerance of nominal the base policy takes over
+//    again over the same blend, restarted as at POLICY entry. The base policy gets zero
+//    velocity whenever it is not in sole charge.
 // The controller calls, per policy step: observed_state() / observed_last_action() before
 // building the base policy's observation, begin_step() for the command it gets, compose()
 // on its joint targets. Buffers are sized in configure(); nothing allocates per step.
@@ -42,6 +50,7 @@ struct WbcStatus {
   double pelvis_height = 0.0;       // m, kinematic estimate (stance enabled only)
   std::array<double, 2> ik_error{}; // m, wrist errors in the IK's own configuration
   int64_t wrist_targets_rejected = 0;  // non-finite wrist targets (last ones kept)
+  int64_t stance_failures = 0;         // stance solves that failed (previous solution kept)
 };
 
 class CompositeWbc {
@@ -97,9 +106,19 @@ class CompositeWbc {
   RobotState masked_state_;
   std::vector<double> masked_action_;
   std::vector<double> q_measured_;     // finite copy of the measured joints
+  std::vector<double> dq_measured_;    // finite copy of the measured joint velocities
   WbcStatus status_;
+  // Stance (configured when spec_.stance.enabled).
+  std::unique_ptr<StanceSolver> stance_;
+  std::vector<double> stance_q_, stance_kp_, stance_kd_, stance_ff_;  // last solution, motor order
+  std::vector<int> body_motors_;       // legs and waist: the joints the stance blends
+  double blend_time_ = 0.0;            // s into the current blend
+  double entry_height_ = 0.0;          // m, measured at stance entry
+  double nominal_height_ = 0.76;       // m, the contract's hold height
 
   void gravity_torques(const RobotState& state, double* tau_ff);
+  void measure(const RobotState& state);
+  double blend_weight() const;
 };
 
 }  // namespace handoff

@@ -69,7 +69,8 @@ void positive(double value, const std::string& path, const std::string& file) {
 
 StanceSpec parse_stance(const YAML::Node& node, const PolicyContract& contract, const std::string& file) {
   check_known(node, {"enabled", "nominal_height", "min_height", "max_height", "velocity_gate", "height_gate",
-                     "blend_s", "return_tolerance", "height_rate"},
+                     "blend_s", "return_tolerance", "height_rate", "kp_scale_legs", "kd_scale_legs", "kp_scale_waist",
+                     "kd_scale_waist", "com_damping", "com_offset_x", "ankle_pitch_min"},
               "stance", file);
   StanceSpec s;
   s.enabled = get_bool(node, "enabled", "stance", file);
@@ -96,6 +97,23 @@ StanceSpec parse_stance(const YAML::Node& node, const PolicyContract& contract, 
     fail(file, "stance.return_tolerance", "must be >= stance.height_gate (else the walker could never return)");
   }
   if (!(s.height_rate > 0.0 && s.height_rate <= 1.0)) fail(file, "stance.height_rate", "must be in (0, 1] m/s");
+  StanceConfig& c = s.solver;
+  c.min_height = s.min_height;
+  c.max_height = s.max_height;
+  c.nominal_height = s.nominal_height;
+  c.height_rate = s.height_rate;
+  c.policy_dt = contract.control_period_s;
+  const struct { const char* key; double* value; double lo, hi; } gains[] = {
+      {"kp_scale_legs", &c.kp_scale_legs, 0.5, 6.0},   {"kd_scale_legs", &c.kd_scale_legs, 0.5, 4.0},
+      {"kp_scale_waist", &c.kp_scale_waist, 0.5, 6.0}, {"kd_scale_waist", &c.kd_scale_waist, 0.5, 4.0},
+      {"com_damping", &c.com_damping, 0.0, 1000.0},    {"com_offset_x", &c.com_offset_x, -0.05, 0.05},
+      {"ankle_pitch_min", &c.ankle_pitch_min, -0.85, -0.3}};
+  for (const auto& g : gains) {
+    *g.value = optional_double(node, g.key, *g.value, "stance", file);
+    if (!(*g.value >= g.lo && *g.value <= g.hi)) {
+      fail(file, join("stance", g.key), "must be in [" + std::to_string(g.lo) + ", " + std::to_string(g.hi) + "]");
+    }
+  }
   return s;
 }
 

@@ -10,6 +10,7 @@
 
 #include "common/policy_contract.hpp"
 #include "ik/diff_ik_arms.hpp"
+#include "stance/stance_solver.hpp"
 
 namespace handoff {
 
@@ -47,13 +48,14 @@ struct ArmIkSpec {
 struct StanceSpec {
   bool enabled = false;
   double nominal_height = 0.76;   // m, the walker's pelvis height (the default pose)
-  double min_height = 0.60;       // m, lowest commanded height held (clamped above it)
+  double min_height = 0.55;       // m, lowest commanded height held (clamped above it)
   double max_height = 0.78;       // m
   double velocity_gate = 0.1;     // ||(vx, vy, wz)|| below this counts as standing (the paper's context gate)
   double height_gate = 0.02;      // m, stance when the command is this far below nominal
   double blend_s = 0.5;           // s, walker <-> stance blend of targets and gains
   double return_tolerance = 0.03; // m, measured pelvis this close to nominal: the walker may take over
   double height_rate = 0.25;      // m/s, the stance's height target moves at most this fast
+  StanceConfig solver;            // the stance solution and its balance (stance/stance_solver.hpp)
 };
 
 struct WbcSpec {
