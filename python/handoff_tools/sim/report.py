@@ -62,6 +62,7 @@ class _State:
     base_pos: np.ndarray
     vel_body: np.ndarray     # [vx, vy] in the yaw frame, wz from the IMU gyro
     tilt: float
+    q: np.ndarray            # joint positions, motor order
 
 
 @dataclass
@@ -93,7 +94,7 @@ def read_log(path: str | Path, topics: Topics = Topics()) -> LogSummary:
                 vx_w, vy_w = msg.base_lin_vel[0], msg.base_lin_vel[1]
                 # World velocity rotated into the heading (yaw) frame: forward / left / yaw rate.
                 vel = np.array([c * vx_w + s * vy_w, -s * vx_w + c * vy_w, msg.imu_gyro[2]])
-                summary.states.append(_State(now, np.array(msg.base_pos, float), vel, tilt))
+                summary.states.append(_State(now, np.array(msg.base_pos, float), vel, tilt, np.array(msg.q, float)))
             elif event.channel == topics.command:
                 msg = types.command_t.decode(event.data)
                 summary.commands.append((now, tuple(msg.values)))
@@ -113,6 +114,58 @@ def read_log(path: str | Path, topics: Topics = Topics()) -> LogSummary:
     return summary
 
 
+WRIST_BODIES = ("left_wrist_yaw_link", "right_wrist_yaw_link")
+
+
+def wrist_positions_pelvis(joint_q: np.ndarray) -> np.ndarray:
+    """(N, 29) joint positions (motor order) -> (N, 2, 3) wrist body origins in the pelvis
+    frame: forward kinematics of the robot model, so it needs only the joints (the wrist
+    targets pL, pR of the command are in this frame)."""
+    import mujoco
+
+    from handoff_tools.motion.kinematics import ROBOT_YAML, g1_mjcf_path
+    from handoff_tools.robot.config import load_robot
+
+    model = mujoco.MjModel.from_xml_path(str(g1_mjcf_path()))
+    data = mujoco.MjData(model)
+    names = load_robot(ROBOT_YAML).joint_names
+    qadr = np.array([model.jnt_qposadr[model.joint(n).id] for n in names])
+    pelvis = model.body("pelvis").id
+    wrists = [model.body(b).id for b in WRIST_BODIES]
+    out = np.empty((len(joint_q), 2, 3))
+    for i, q in enumerate(joint_q):
+        data.qpos[:] = model.qpos0
+        data.qpos[qadr] = q
+        mujoco.mj_kinematics(model, data)
+        rot = data.xmat[pelvis].reshape(3, 3)
+        for k, w in enumerate(wrists):
+            out[i, k] = rot.T @ (data.xpos[w] - data.xpos[pelvis])
+    return out
+
+
+def _manipulation(half: list, summary: LogSummary) -> dict:
+    """Mean wrist distance to the planner's commanded targets and mean pelvis height over
+    `half` (states), from the sim's true joint state and base position."""
+    commands = summary.commands
+    if not half or not commands:
+        return {"wrist_error_m": None, "pelvis_height_m": None}
+    # Every 10th state (the policy rate): the mean barely changes, FK in Python is not free.
+    rows = half[::10]
+    ci, current = 0, commands[0][1]
+    targets = []
+    for s in rows:
+        while ci < len(commands) and commands[ci][0] <= s.t:
+            current = commands[ci][1]
+            ci += 1
+        targets.append(current)
+    targets = np.array(targets, float)
+    wrists = wrist_positions_pelvis(np.array([s.q for s in rows]))
+    left = np.linalg.norm(wrists[:, 0] - targets[:, 4:7], axis=1).mean()
+    right = np.linalg.norm(wrists[:, 1] - targets[:, 7:10], axis=1).mean()
+    return {"wrist_error_m": {"left": round(float(left), 6), "right": round(float(right), 6)},
+            "pelvis_height_m": round(float(np.mean([s.base_pos[2] for s in half])), 6)}
+
+
 def _percentile(values: list[float], q: float) -> float | None:
     return float(np.percentile(values, q)) if values else None
 
@@ -125,6 +178,7 @@ def build_report(summary: LogSummary) -> dict:
     end_t = summary.states[-1].t
     fell = any(s.base_pos[2] < FALL_HEIGHT_M or s.tilt > FALL_TILT_RAD for s in active)
     duration = (end_t - start) if start is not None else 0.0
+    half = []
     if active:
         half = [s for s in active if s.t >= start + 0.5 * duration]
         mean_vel = np.mean([s.vel_body for s in half], axis=0).tolist()
@@ -155,6 +209,9 @@ def build_report(summary: LogSummary) -> dict:
         "duration_s": round(duration, 6),
         "mean_velocity_body": [round(float(v), 6) for v in mean_vel],
         "distance_xy": round(distance, 6),
+        # Second half of the run: each wrist body's mean distance to its commanded target
+        # (pelvis frame) and the mean pelvis height, from the sim's true state.
+        **_manipulation(half, summary),
         "tick_latency_us": {"p50": _percentile(summary.tick_us, 50), "p99": _percentile(summary.tick_us, 99),
                             "p999": _percentile(summary.tick_us, 99.9)},
         "overruns": summary.overruns,

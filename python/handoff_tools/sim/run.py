@@ -551,6 +551,10 @@ def print_report_summary(report: dict) -> None:
     print(f"[sim] fell={report['fell']}  distance={report['distance_xy']:.2f} m  mean velocity (last half) "
           f"vx={v[0]:+.2f} vy={v[1]:+.2f} wz={v[2]:+.2f}  tick p99={p99}  overruns={report['overruns']}  "
           f"safety events={len(report['safety_events'])}", flush=True)
+    if report.get("wrist_error_m"):
+        w = report["wrist_error_m"]
+        print(f"[sim] last half: wrist error left={w['left'] * 100:.1f} cm right={w['right'] * 100:.1f} cm  "
+              f"pelvis height={report['pelvis_height_m']:.3f} m", flush=True)
 
 
 def run_sim(options: SimOptions, argv: list[str]) -> int:
