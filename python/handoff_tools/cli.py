@@ -63,6 +63,38 @@ def format_contract(contract, robot) -> str:
     return "\n".join(lines)
 
 
+def format_composite(contract) -> str:
+    """The parts of a composite contract: its base policy, what the base observes of the
+    masked joints, the arm IK and the stance limits (the z range it can hold)."""
+    raw = contract.raw
+    mask = raw.get("observation_mask") or {}
+    arms = raw.get("arms") or {}
+    ik = arms.get("ik") or {}
+    stance = raw.get("stance") or {}
+    lines = [f"composite of:    {contract.base_name} ({contract.base_source_path}) on (vx, vy, wz)"]
+    if mask:
+        lines.append(f"masked for base: {len(mask.get('joints', []))} joints: joint_pos -> {mask.get('joint_pos', 'default')}, "
+                     f"joint_vel -> {mask.get('joint_vel', 'zero')}, last_action -> {mask.get('last_action', 'keep')}")
+    lines.append(f"arms (IK):       {len(arms.get('joints', []))} joints toward pL, pR in the {arms.get('root_body', 'pelvis')} "
+                 f"frame ({', '.join(arms.get('wrist_bodies', []))})")
+    lines.append("  IK:            " + ", ".join(f"{k} {v}" for k, v in ik.items()))
+    lines.append(f"  warm start:    {arms.get('ready')}")
+    lines.append(f"  frozen joints: {arms.get('frozen_joints', 'measured')}, gravity feed-forward "
+                 f"{arms.get('gravity_feedforward', True)}, gains x{arms.get('kp_scale', 1.0)} kp / "
+                 f"x{arms.get('kd_scale', 1.0)} kd")
+    if stance.get("enabled"):
+        lines.append(f"stance (z):      holds z in [{stance.get('min_height')}, {stance.get('max_height')}] m "
+                     f"(nominal {stance.get('nominal_height')}); engages when ||(vx, vy, wz)|| < "
+                     f"{stance.get('velocity_gate')} and z < nominal - {stance.get('height_gate')} m; "
+                     f"blend {stance.get('blend_s')} s; walker back within {stance.get('return_tolerance')} m")
+        lines.append(f"  gains:         legs x{stance.get('kp_scale_legs', 3.0)} kp / x{stance.get('kd_scale_legs', 1.75)} kd, "
+                     f"waist x{stance.get('kp_scale_waist', 2.0)} / x{stance.get('kd_scale_waist', 1.4)}; CoM damping "
+                     f"{stance.get('com_damping', 200.0)} N s/m; height rate {stance.get('height_rate')} m/s")
+    else:
+        lines.append("stance (z):      off: z is ignored (the base policy's height)")
+    return "\n".join(lines)
+
+
 def cmd_policy_inspect(args: argparse.Namespace) -> int:
     from handoff_tools.policy.contract import ContractError, load_contract
     from handoff_tools.policy.registry import resolve_policy
@@ -75,6 +107,8 @@ def cmd_policy_inspect(args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(format_contract(contract, robot))
+    if contract.is_composite:
+        print(format_composite(contract))
     print()
     try:
         contract.validate_against(robot)
@@ -83,6 +117,17 @@ def cmd_policy_inspect(args: argparse.Namespace) -> int:
     except ContractError as exc:
         print(f"INVALID: {exc}", file=sys.stderr)
         return 1
+    if contract.is_composite:
+        # The composite's own sections are parsed by the runtime: configure one to check them.
+        from handoff_tools import _runtime as rt
+        from handoff_tools.sim.run import DEFAULT_RUNTIME_CONFIG
+
+        try:
+            rt.Controller().configure(rt.RobotConfig.load(str(args.robot)), rt.PolicyContract.load(str(
+                resolve_policy(args.policy))), rt.ControllerConfig.load(str(DEFAULT_RUNTIME_CONFIG)))
+        except rt.ConfigError as exc:
+            print(f"INVALID: {exc}", file=sys.stderr)
+            return 1
     onnx_note = "and its ONNX graph" if contract.onnx_path else "(no ONNX file set)"
     print(f"OK: contract matches robot '{robot.name}' {onnx_note}")
     return 0

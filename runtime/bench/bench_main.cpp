@@ -193,6 +193,10 @@ Options parse(int argc, char** argv) {
 
 struct Results {
   Stats policy_tick, tracker_tick, raw_inference, overhead_per_tick, overhead_direct, jitter_abs, period, wake_latency;
+  // Composite contracts: per-stage time on policy ticks while walking (observation,
+  // inference, IK + arm feed-forward) and, in a second phase at z 0.60, IK + stance.
+  Stats stage_obs, stage_inference, stage_wbc_walking, stage_wbc_stance;
+  long stance_allocs_total = 0, stance_ticks = 0;
   double tracker_ticks_allocs_per_tick = 0, policy_tick_allocs_mean = 0, ort_run_allocs_mean = 0;
   long tracker_ticks_allocs_total = 0, policy_tick_allocs_max = 0, ort_run_allocs_max = 0, direct_allocs_total = 0;
   long tracker_ticks = 0, policy_ticks = 0;
@@ -253,8 +257,11 @@ int main(int argc, char** argv) {
     const int decimation = contract.decimation(config.tracker_rate_hz);
     for (int i = 0; i < 200 * decimation; ++i) tick();  // warm caches, ORT arena, branch predictors
 
-    std::vector<double> policy_us, tracker_us, overhead_us;
+    std::vector<double> policy_us, tracker_us, overhead_us, obs_us, inference_us, wbc_us;
     policy_us.reserve(opt.iterations);
+    obs_us.reserve(opt.iterations);
+    inference_us.reserve(opt.iterations);
+    wbc_us.reserve(opt.iterations);
     overhead_us.reserve(opt.iterations);
     tracker_us.reserve(static_cast<size_t>(opt.iterations) * decimation);
     // Observations the controller fed the policy, replayed for the raw-inference figure.
@@ -273,6 +280,9 @@ int main(int argc, char** argv) {
       if (t.policy_ran) {
         policy_us.push_back(us);
         overhead_us.push_back(us - t.policy_us);  // everything in update() but Session::Run
+        obs_us.push_back(t.obs_us);
+        inference_us.push_back(t.policy_us);
+        wbc_us.push_back(t.wbc_us);
         r.policy_tick_allocs_max = std::max(r.policy_tick_allocs_max, allocs);
         r.policy_tick_allocs_mean += static_cast<double>(allocs);
         ++r.policy_ticks;
@@ -289,6 +299,32 @@ int main(int argc, char** argv) {
     r.policy_tick = summarize(policy_us);
     r.tracker_tick = summarize(tracker_us);
     r.overhead_per_tick = summarize(overhead_us);
+    r.stage_obs = summarize(obs_us);
+    r.stage_inference = summarize(inference_us);
+    if (contract.is_composite()) {
+      r.stage_wbc_walking = summarize(wbc_us);
+      // Stance: stand still at z 0.60 (the stance solves every policy tick from blend start).
+      CommandVector low = contract.command.hold;
+      low[handoff::kHeight] = 0.60;
+      command = low;
+      controller.set_command(command, time_ns);
+      for (int i = 0; i < 60 * decimation; ++i) tick();  // into the stance, past the blend
+      std::vector<double> stance_us;
+      stance_us.reserve(opt.iterations);
+      while (static_cast<int>(stance_us.size()) < opt.iterations) {
+        const handoff::bench::AllocationCount scope;
+        tick();
+        const handoff::TickTelemetry& t = controller.telemetry();
+        if (t.policy_ran) {
+          stance_us.push_back(t.wbc_us);
+        } else {
+          r.stance_allocs_total += scope.count();
+          ++r.stance_ticks;
+        }
+      }
+      r.stage_wbc_stance = summarize(stance_us);
+      std::printf("  composite mode after the stance phase: %s\n", handoff::to_string(controller.telemetry().wbc.mode));
+    }
 
     // ---- 2. raw ONNX Runtime: PolicyRunner::run alone on the same observations.
     handoff::PolicyRunner bare;
@@ -417,6 +453,14 @@ int main(int argc, char** argv) {
                 r.tracker_ticks_allocs_total, r.tracker_ticks, r.policy_tick_allocs_mean, r.policy_tick_allocs_max,
                 r.ort_run_allocs_mean, r.ort_run_allocs_max, r.policy_tick_allocs_mean - r.ort_run_allocs_mean,
                 r.direct_allocs_total, opt.iterations);
+    if (contract.is_composite()) {
+      print_stats("stage: observation build", r.stage_obs);
+      print_stats("stage: inference (Session::Run)", r.stage_inference);
+      print_stats("stage: composite IK + feed-forward (walking)", r.stage_wbc_walking);
+      print_stats("stage: composite IK + stance (z 0.60)", r.stage_wbc_stance);
+      std::printf("  composite: target IK + stance p99 <= 20 us: %s; allocations on %ld stance tracker ticks: %ld\n",
+                  r.stage_wbc_stance.p99 <= 20.0 ? "PASS" : "MISS", r.stance_ticks, r.stance_allocs_total);
+    }
     print_stats("50 Hz loop |period - 20 ms|", r.jitter_abs);
     print_stats("50 Hz loop wake latency", r.wake_latency);
     std::printf("  50 Hz loop overruns %lld over %.1f s; hypervisor steal on cpu %d: %.0f ms\n",
@@ -436,6 +480,10 @@ int main(int argc, char** argv) {
         << "  \"tick_over_inference_p50\": " << ratio << ",\n"
         << "  \"overhead_per_tick_us\": " << stats_json(r.overhead_per_tick) << ",\n"
         << "  \"overhead_direct_us\": " << stats_json(r.overhead_direct) << ",\n"
+        << "  \"stage_obs_us\": " << stats_json(r.stage_obs) << ",\n"
+        << "  \"stage_inference_us\": " << stats_json(r.stage_inference) << ",\n"
+        << "  \"stage_wbc_walking_us\": " << stats_json(r.stage_wbc_walking) << ",\n"
+        << "  \"stage_wbc_stance_us\": " << stats_json(r.stage_wbc_stance) << ",\n"
         << "  \"allocations\": {\"tracker_ticks\": " << r.tracker_ticks << ", \"tracker_ticks_total\": "
         << r.tracker_ticks_allocs_total << ", \"tracker_per_tick\": " << r.tracker_ticks_allocs_per_tick
         << ", \"policy_tick_mean\": " << r.policy_tick_allocs_mean << ", \"policy_tick_max\": "

@@ -169,3 +169,21 @@ def test_sim_report_has_wrist_error_and_pelvis_height(tmp_path):
     replay = subprocess.run([sys.executable, "-m", "handoff_tools.cli", "log", "report", str(log)], cwd=REPO_ROOT,
                             check=True, capture_output=True, text=True, timeout=120).stdout
     assert '"wrist_error_m"' in replay and '"pelvis_height_m"' in replay
+
+
+def test_policy_inspect_prints_the_parts_and_refuses_a_bad_composite(tmp_path):
+    from handoff_tools.policy.registry import resolve_policy
+
+    run = [sys.executable, "-m", "handoff_tools.cli", "policy", "inspect"]
+    good = subprocess.run([*run, "holosoma-g1-wbc"], cwd=REPO_ROOT, capture_output=True, text=True, timeout=120)
+    assert good.returncode == 0, good.stderr
+    for part in ("composite of:    holosoma-g1-walk", "masked for base: 14 joints", "wrist_cost 10.0",
+                 "holds z in [0.55, 0.78] m"):
+        assert part in good.stdout
+    text = resolve_policy("holosoma-g1-wbc").read_text()
+    text = text.replace("base: holosoma_g1_walk.yaml", f"base: {resolve_policy('holosoma-g1-walk')}")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text.replace("kp_scale: 2.0", "kp_scale: 9.0"))
+    refused = subprocess.run([*run, str(bad)], cwd=REPO_ROOT, capture_output=True, text=True, timeout=120)
+    assert refused.returncode == 1
+    assert "arms.kp_scale" in refused.stderr

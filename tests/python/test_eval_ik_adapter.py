@@ -202,7 +202,7 @@ def _random_box_qp(rng, n):
 
 
 def test_box_qp_solver_matches_daqp_and_satisfies_kkt():
-    """The compiled head's exact box-QP solver (runtime/sim_bridge/box_qp.cpp) against daqp on
+    """The compiled head's exact box-QP solver (runtime/ik/box_qp.cpp) against daqp on
     random strictly convex QPs with many active bounds, and against the KKT conditions."""
     rt = pytest.importorskip("handoff_tools._runtime")
     qpsolvers = pytest.importorskip("qpsolvers")
