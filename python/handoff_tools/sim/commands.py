@@ -154,6 +154,9 @@ class KeyboardCommand:
     }
 
     OPERATOR_KEYS = {"e": "estop", "r": "reset", "s": "start"}
+    # Root height z (a composite controller squats with it; a plain walker ignores it).
+    HEIGHT_KEYS = {"j": -0.05, "k": 0.05}
+    Z_RANGE = (0.3, 0.8)
 
     def __init__(self, hold: Sequence[float], vx_range=(-1.0, 1.0), wz_range=(-1.0, 1.0)) -> None:
         self._requests: list[str] = []
@@ -163,6 +166,7 @@ class KeyboardCommand:
         self.vx_range, self.wz_range = vx_range, wz_range
         self.vx = 0.0
         self.wz = 0.0
+        self.z = float(self.hold[VELOCITY_DIM])
         self._quit = False
         self._lock = threading.Lock()
         import termios
@@ -174,7 +178,7 @@ class KeyboardCommand:
         self._thread = threading.Thread(target=self._read_loop, daemon=True)
         self._thread.start()
         print("[sim] keyboard: W/up X/down = vx +-0.1, A/left D/right = wz +-0.1, space = stop, q = quit; "
-              "e = e-stop, r = reset, s = start", flush=True)
+              "J/K = height z -+0.05 m, e = e-stop, r = reset, s = start", flush=True)
 
     def _read_loop(self) -> None:
         buffer = ""
@@ -202,17 +206,19 @@ class KeyboardCommand:
                 self._quit = True
             elif key == " ":
                 self.vx = self.wz = 0.0
+            elif key in self.HEIGHT_KEYS:
+                self.z = min(max(round(self.z + self.HEIGHT_KEYS[key], 3), self.Z_RANGE[0]), self.Z_RANGE[1])
             elif key in self.KEYS:
                 dvx, dwz = self.KEYS[key]
                 self.vx = min(max(round(self.vx + dvx, 3), self.vx_range[0]), self.vx_range[1])
                 self.wz = min(max(round(self.wz + dwz, 3), self.wz_range[0]), self.wz_range[1])
             else:
                 return
-        print(f"\r[sim] keyboard command vx={self.vx:+.2f} m/s wz={self.wz:+.2f} rad/s", flush=True)
+        print(f"\r[sim] keyboard command vx={self.vx:+.2f} m/s wz={self.wz:+.2f} rad/s z={self.z:.2f} m", flush=True)
 
     def command_at(self, t: float) -> tuple[float, ...]:
         with self._lock:
-            return (self.vx, 0.0, self.wz) + self.hold[VELOCITY_DIM:]
+            return (self.vx, 0.0, self.wz, self.z) + self.hold[VELOCITY_DIM + 1:]
 
     def pop_operator_requests(self) -> list[str]:
         """Operator requests typed since the last call, oldest first."""
