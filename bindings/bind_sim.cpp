@@ -102,6 +102,29 @@ void bind_sim(py::module_& m) {
                              })
       .def_property_readonly("pending", &EpisodeStepper::pending)
       .def_property_readonly("band", [](const EpisodeStepper& s) { return s.sim().band_enabled(); })
+      .def(
+          "set_gripper", [](EpisodeStepper& s, int hand, bool closed) { s.sim().set_gripper(hand, closed); },
+          py::arg("hand"), py::arg("closed"), "Hand 0 left, 1 right: close arms the grasp constraint, open releases.")
+      .def(
+          "gripper_closed", [](const EpisodeStepper& s, int hand) { return s.sim().gripper_closed(hand); },
+          py::arg("hand"))
+      .def(
+          "held", [](const EpisodeStepper& s, int hand) { return s.sim().held_name(hand); }, py::arg("hand"),
+          "The body name the hand holds, '' when none.")
+      .def_property_readonly("graspable",
+                             [](const EpisodeStepper& s) {
+                               std::vector<std::string> names;
+                               for (int body : s.sim().graspable_bodies()) {
+                                 names.emplace_back(mj_id2name(s.sim().model(), mjOBJ_BODY, body));
+                               }
+                               return names;
+                             })
+      .def(
+          "push",
+          [](EpisodeStepper& s, const std::array<double, 3>& force, double duration_s) {
+            s.sim().push(force, duration_s);
+          },
+          py::arg("force"), py::arg("duration_s"), "External force on the root body (world, N), as the bridge's push.")
       .def_property_readonly("q",
                              [](const EpisodeStepper& s) {
                                const auto& sim = s.sim();

@@ -7,6 +7,7 @@
   handoff log summary|plot FILE.lcmlog     latency, overruns, drops, faults; velocity/timing plots
   handoff eval velocity|workspace|report|throughput ...   the paper's evaluation protocol
   handoff plan "INSTRUCTION" [--json]      the planner's atomic tasks for an instruction
+  handoff task list | run NAME --seeds 0-9 --out DIR [--render]   the loco-manipulation tasks
 """
 
 from __future__ import annotations
@@ -207,6 +208,7 @@ def build_parser() -> argparse.ArgumentParser:
     __import__("handoff_training.cli", fromlist=["cli"]).add_parsers(sub)
     __import__("handoff_tools.eval.cli", fromlist=["cli"]).add_eval_parser(sub)  # handoff eval ...
     __import__("handoff_tools.planner.cli", fromlist=["cli"]).add_plan_parser(sub)  # handoff plan ...
+    __import__("handoff_tools.tasks.cli", fromlist=["cli"]).add_task_parser(sub)  # handoff task ...
     return parser
 
 
@@ -230,6 +232,8 @@ def main(argv: list[str] | None = None) -> int:
         return __import__("handoff_tools.eval.cli", fromlist=["cli"]).cmd_eval(args)
     if args.subcommand == "plan":
         return args.plan_func(args)
+    if args.subcommand == "task":
+        return __import__("handoff_tools.tasks.cli", fromlist=["cli"]).cmd_task(args)
     return 2
 
 

@@ -28,7 +28,13 @@
 // Over DDS, LowCmd.reserve[0] carries the tick a lockstep reply answers; LowCmds with a
 // bad CRC are ignored, as the motor drivers do. LCM stays the operator link.
 // Operator topic (sim only): "sim_reset", "push" (args: force xyz N, duration s),
-// "band_on", "band_off". Exit codes: 0 done, 1 runtime failure, 2 bad arguments/config.
+// "band_on", "band_off".
+// Grippers (sim only): gripper_t on --gripper-topic (default HANDOFF_GRIPPER) opens/closes
+// each hand's grasp constraint (MujocoSim::set_gripper); in a scene with graspable objects
+// a sim_objects_t (grippers, held objects, object poses) goes out on --objects-topic
+// (default HANDOFF_SIM_OBJECTS) before every robot_state_t. They are options rather than
+// runtime-YAML topics because the runtime validates that section and never uses them.
+// Exit codes: 0 done, 1 runtime failure, 2 bad arguments/config.
 #include <atomic>
 #include <cmath>
 #include <csignal>
@@ -48,6 +54,8 @@
 #include "common/yaml_fields.hpp"
 #include "loop/rate_loop.hpp"
 #include "sim_bridge/mujoco_sim.hpp"
+#include "handoff_lcm/gripper_t.hpp"
+#include "handoff_lcm/sim_objects_t.hpp"
 #include "transport/lcm/lcm_link.hpp"
 #if HANDOFF_WITH_DDS
 #include "transport/dds/dds_link.hpp"
@@ -67,6 +75,7 @@ struct Options {
   std::string scene_path, robot_path, config_path;
   std::optional<std::string> lcm_url;
   std::string transport = "lcm";
+  std::string gripper_topic = "HANDOFF_GRIPPER", objects_topic = "HANDOFF_SIM_OBJECTS";
   bool lockstep = false;
   double physics_hz = 500.0;
   double duration_s = 0.0;  // sim time; 0 = until stopped
@@ -90,6 +99,7 @@ void print_usage(FILE* out) {
                "usage: handoff-sim-bridge --scene SCENE_XML --robot ROBOT_YAML [--config RUNTIME_YAML]\n"
                "                          [--transport lcm|dds] [--lcm-url URL] [--lockstep] [--physics-hz 500] [--duration S] [--band]\n"
                "                          [--height-offset M] [--command-timeout-ms 50] [--reply-timeout S]\n"
+               "                          [--gripper-topic HANDOFF_GRIPPER] [--objects-topic HANDOFF_SIM_OBJECTS]\n"
                "  --config supplies topic names and the LCM URL (defaults: the HANDOFF_* topics, udpm ttl=0);\n"
                "  with --transport dds also transport.dds (domain, interface, peers, mode_machine).\n"
                "  Generate the scene with: python -m handoff_tools.sim.scene --robot ROBOT_YAML --out SCENE_XML\n");
@@ -103,6 +113,8 @@ bool parse_args(int argc, char** argv, Options* options) {
       .text("--config", &options->config_path)
       .choice("--transport", &options->transport, {"lcm", "dds"})
       .text("--lcm-url", &options->lcm_url)
+      .text("--gripper-topic", &options->gripper_topic)
+      .text("--objects-topic", &options->objects_topic)
       .number("--physics-hz", &options->physics_hz, 1.0)
       .number("--duration", &options->duration_s, 0.0)
       .number("--height-offset", &options->height_offset)
@@ -170,6 +182,10 @@ class Bridge {
       : sim_(sim), link_(link), dds_(dds), options_(options) {
     state_.resize(sim.num_joints());
     link.on_operator([this](const handoff::lcm_transport::OperatorMessage& message) { on_operator(message); });
+    // On the link's own LCM instance: one socket, so a gripper_t sent before a command_t
+    // is applied before the joint command that command_t causes (lockstep replays).
+    link.lcm().subscribe(options.gripper_topic, &Bridge::on_gripper, this);
+    prepare_objects();
 #if HANDOFF_WITH_DDS
     if (dds_) {
       dds_->on_joint_command([this](const handoff::JointCommand& command, uint32_t tick_echo) {
@@ -186,6 +202,7 @@ class Bridge {
   // Publishes the tick's state through the fault injection; false when the state
   // will not be answered (withheld, corrupted or NaN), so lockstep does not wait.
   bool publish_state() {
+    publish_objects();
     sim_.state(&state_);
     const handoff::RobotState* out = &state_;
     if (delay_ticks_ > 0) {
@@ -434,6 +451,49 @@ class Bridge {
     ++applied_;
   }
 
+  void on_gripper(const lcm::ReceiveBuffer*, const std::string&, const handoff_lcm::gripper_t* message) {
+    for (int h = 0; h < 2; ++h) {
+      const bool close = h == 0 ? message->close_left : message->close_right;
+      if (close != sim_.gripper_closed(h)) {
+        sim_.set_gripper(h, close);
+        std::fprintf(stderr, "[sim-bridge] %s gripper %s at tick %lld\n", h == 0 ? "left" : "right",
+                     close ? "closed" : "opened", static_cast<long long>(sim_.tick()));
+      }
+    }
+  }
+
+  void prepare_objects() {
+    const auto& bodies = sim_.graspable_bodies();
+    objects_.num_objects = static_cast<int32_t>(bodies.size());
+    objects_.names.clear();
+    for (int body : bodies) objects_.names.push_back(mj_id2name(sim_.model(), mjOBJ_BODY, body));
+    objects_.pose.assign(bodies.size(), std::vector<double>(7, 0.0));
+  }
+
+  void publish_objects() {
+    const auto& bodies = sim_.graspable_bodies();
+    if (bodies.empty()) return;  // a scene without objects keeps the plain robot link
+    const mjData* d = sim_.data();
+    for (size_t k = 0; k < bodies.size(); ++k) {
+      std::copy(d->xpos + 3 * bodies[k], d->xpos + 3 * bodies[k] + 3, objects_.pose[k].begin());
+      std::copy(d->xquat + 4 * bodies[k], d->xquat + 4 * bodies[k] + 4, objects_.pose[k].begin() + 3);
+    }
+    objects_.utime = sim_.time_ns() / 1000;
+    objects_.tick = sim_.tick();
+    for (int h = 0; h < 2; ++h) {
+      objects_.closed[h] = sim_.gripper_closed(h);
+      objects_.held[h] = sim_.held_name(h);
+      if (objects_.held[h] != held_before_[h]) {
+        std::fprintf(stderr, "[sim-bridge] %s hand %s at tick %lld\n", h == 0 ? "left" : "right",
+                     objects_.held[h].empty() ? ("released " + held_before_[h]).c_str()
+                                              : ("grasped " + objects_.held[h]).c_str(),
+                     static_cast<long long>(sim_.tick()));
+        held_before_[h] = objects_.held[h];
+      }
+    }
+    link_.lcm().publish(options_.objects_topic, &objects_);
+  }
+
   void on_operator(const handoff::lcm_transport::OperatorMessage& message) {
     const std::string& request = message.request;
     if (request == "sim_reset") {
@@ -457,6 +517,8 @@ class Bridge {
   int64_t checks_ = 0;
   bool warned_writers_ = false;
   handoff::RobotState state_;
+  handoff_lcm::sim_objects_t objects_;
+  std::string held_before_[2];
   // Fault injection.
   double uniform() {  // splitmix64: the same sequence for a seed on every platform
     uint64_t z = (rng_ += 0x9E3779B97F4A7C15ull);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace handoff {
 namespace {
@@ -73,6 +74,7 @@ MujocoSim::MujocoSim(const RobotConfig& robot, const MujocoSimOptions& options) 
     accel_adr_ = sensor_adr(kImuAccelSensor, 3);
     stand_key_ = mj_name2id(model_, mjOBJ_KEY, kStandKeyframe);
     if (stand_key_ < 0) throw SimError("keyframe 'stand' is not in the scene (regenerate it)");
+    find_grasp_welds();
   } catch (...) {
     mj_deleteData(data_);
     mj_deleteModel(model_);
@@ -87,6 +89,132 @@ MujocoSim::MujocoSim(const RobotConfig& robot, const MujocoSimOptions& options) 
 MujocoSim::~MujocoSim() {
   mj_deleteData(data_);
   mj_deleteModel(model_);
+}
+
+void MujocoSim::find_grasp_welds() {
+  // The scene declares one inactive weld per (hand, object), named grasp_<side>:<object>
+  // (handoff_tools.tasks.scenes): equality constraints cannot be added to a compiled model.
+  for (int h = 0; h < 2; ++h) {
+    Hand& hand = hands_[h];
+    const std::string prefix = std::string("grasp_") + kGraspHands[h].side + ":";
+    for (int e = 0; e < model_->neq; ++e) {
+      const char* name = mj_id2name(model_, mjOBJ_EQUALITY, e);
+      if (name == nullptr || std::string(name).rfind(prefix, 0) != 0) continue;
+      if (model_->eq_type[e] != mjEQ_WELD || model_->eq_objtype[e] != mjOBJ_BODY) {
+        throw SimError(std::string("grasp constraint '") + name + "' is not a body weld");
+      }
+      if (hand.body < 0) {
+        hand.body = mj_name2id(model_, mjOBJ_BODY, kGraspHands[h].body);
+        hand.palm_site = mj_name2id(model_, mjOBJ_SITE, kGraspHands[h].palm_site);
+        if (hand.body < 0 || hand.palm_site < 0) {
+          throw SimError(std::string("grasp constraints need body '") + kGraspHands[h].body + "' and site '" +
+                         kGraspHands[h].palm_site + "'");
+        }
+      }
+      if (model_->eq_obj1id[e] != hand.body) {
+        throw SimError(std::string("grasp constraint '") + name + "' does not start at " + kGraspHands[h].body);
+      }
+      const int body = model_->eq_obj2id[e];
+      hand.welds.push_back({e, body});
+      if (std::find(graspable_.begin(), graspable_.end(), body) == graspable_.end()) graspable_.push_back(body);
+    }
+  }
+}
+
+int MujocoSim::check_hand(int hand) {
+  if (hand != 0 && hand != 1) throw SimError("hand index must be 0 (left) or 1 (right)");
+  return hand;
+}
+
+void MujocoSim::set_gripper(int hand, bool closed) {
+  Hand& h = hands_[check_hand(hand)];
+  h.closed = closed;
+  if (!closed && h.held >= 0) {
+    data_->eq_active[h.welds[h.held].eq] = 0;
+    h.held = -1;
+  }
+}
+
+int MujocoSim::held_body(int hand) const {
+  const Hand& h = hands_[check_hand(hand)];
+  return h.held >= 0 ? h.welds[h.held].body : -1;
+}
+
+std::string MujocoSim::held_name(int hand) const {
+  const int body = held_body(hand);
+  if (body < 0) return "";
+  const char* name = mj_id2name(model_, mjOBJ_BODY, body);
+  return name != nullptr ? name : "";
+}
+
+bool MujocoSim::touching(int hand, int body) {
+  // Geometric overlap of the hand's collision geoms with the object's, whether or not the
+  // pair makes contacts (task scenes turn hand-object contacts off, so an open hand does
+  // not shove the object it closes around).
+  const int hand_body = hands_[hand].body;
+  for (int g1 = model_->body_geomadr[hand_body]; g1 >= 0 && g1 < model_->body_geomadr[hand_body] +
+                                                                  model_->body_geomnum[hand_body]; ++g1) {
+    if (model_->geom_contype[g1] == 0 && model_->geom_conaffinity[g1] == 0) continue;  // visual mesh
+    for (int g2 = model_->body_geomadr[body]; g2 >= 0 && g2 < model_->body_geomadr[body] + model_->body_geomnum[body];
+         ++g2) {
+      if (mj_geomDistance(model_, data_, g1, g2, 0.01, nullptr) <= 0.0) return true;
+    }
+  }
+  return false;
+}
+
+double MujocoSim::palm_distance(int hand, int body) const {
+  const double* palm = data_->site_xpos + 3 * hands_[hand].palm_site;
+  double best = std::numeric_limits<double>::infinity();
+  for (int g = model_->body_geomadr[body]; g >= 0 && g < model_->body_geomadr[body] + model_->body_geomnum[body];
+       ++g) {
+    const double* p = data_->geom_xpos + 3 * g;
+    const double* R = data_->geom_xmat + 9 * g;  // geom-to-world, row-major
+    const double d[3] = {palm[0] - p[0], palm[1] - p[1], palm[2] - p[2]};
+    double distance;
+    if (model_->geom_type[g] == mjGEOM_BOX) {
+      // Outside distance to the box (0 inside): the palm in the box frame, clamped.
+      double sq = 0.0;
+      for (int k = 0; k < 3; ++k) {
+        const double local = R[k] * d[0] + R[3 + k] * d[1] + R[6 + k] * d[2];
+        const double out = std::max(0.0, std::abs(local) - model_->geom_size[3 * g + k]);
+        sq += out * out;
+      }
+      distance = std::sqrt(sq);
+    } else {  // other shapes: their bounding sphere
+      distance = std::max(0.0, std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) - model_->geom_rbound[g]);
+    }
+    best = std::min(best, distance);
+  }
+  return best;
+}
+
+void MujocoSim::update_grasps() {
+  for (int h = 0; h < 2; ++h) {
+    Hand& hand = hands_[h];
+    if (!hand.closed || hand.held >= 0) continue;
+    for (size_t w = 0; w < hand.welds.size(); ++w) {
+      const Weld& weld = hand.welds[w];
+      if (palm_distance(h, weld.body) > options_.grasp_distance_m || !touching(h, weld.body)) continue;
+      // Weld where the object is now: relpose = the object's pose in the hand's frame,
+      // so engaging moves nothing; the anchor is the object's origin.
+      const double* p1 = data_->xpos + 3 * hand.body;
+      const double* q1 = data_->xquat + 4 * hand.body;
+      const double* p2 = data_->xpos + 3 * weld.body;
+      const double* q2 = data_->xquat + 4 * weld.body;
+      double* eq = model_->eq_data + mjNEQDATA * weld.eq;
+      double q1_inv[4], dp[3];
+      mju_negQuat(q1_inv, q1);
+      for (int k = 0; k < 3; ++k) dp[k] = p2[k] - p1[k];
+      eq[0] = eq[1] = eq[2] = 0.0;
+      mju_rotVecQuat(eq + 3, dp, q1_inv);
+      mju_mulQuat(eq + 6, q1_inv, q2);
+      eq[10] = 1.0;  // torquescale
+      data_->eq_active[weld.eq] = 1;
+      hand.held = static_cast<int>(w);
+      break;
+    }
+  }
 }
 
 int MujocoSim::sensor_adr(const char* name, int dim) const {
@@ -104,6 +232,10 @@ void MujocoSim::reset(double height_offset) {
   have_command_ = false;
   push_until_ = -1.0;
   std::fill(applied_torque_.begin(), applied_torque_.end(), 0.0);
+  for (int h = 0; h < 2; ++h) set_gripper(h, false);
+  for (const Hand& hand : hands_) {
+    for (const Weld& weld : hand.welds) data_->eq_active[weld.eq] = 0;
+  }
   const std::array<double, 3> start = base_position();
   band_anchor_ = {start[0], start[1], start[2] + options_.band_height};
 }
@@ -186,6 +318,7 @@ void MujocoSim::step() {
     // Split stepping so that after step() the position/velocity sensors (quat, gyro)
     // describe the state that state() reports, not the one before the last substep.
     if (!stage1_current_) mj_step1(model_, data_);
+    update_grasps();  // mj_step1 made the contacts and site poses current
     apply_motor_law();
     apply_external_forces();
     mj_step2(model_, data_);

@@ -40,7 +40,20 @@ struct MujocoSimOptions {
   // joints' PD gains the G1 pivots about a position-only band within ~2 s.
   double band_level_stiffness = 300.0;  // N m / rad
   double band_level_damping = 30.0;     // N m s / rad
+  // Grasp constraint (the 29-DoF G1 has no grippers): a closed hand welds to an object
+  // its collision geoms touch (overlap) while its palm site is within this distance of
+  // the object's surface; opening releases it.
+  double grasp_distance_m = 0.05;
 };
+
+// One hand of the grasp constraint: the body that carries the load and the palm site.
+struct GraspHand {
+  const char* body;
+  const char* palm_site;
+  const char* side;  // weld names: "grasp_<side>:<object body>"
+};
+inline constexpr GraspHand kGraspHands[2] = {{"left_wrist_yaw_link", "left_palm", "left"},
+                                              {"right_wrist_yaw_link", "right_palm", "right"}};
 
 class MujocoSim {
  public:
@@ -70,6 +83,15 @@ class MujocoSim {
   // External force on the root body (world frame, N) for `duration_s` of sim time.
   void push(const std::array<double, 3>& force, double duration_s);
 
+  // Grippers (0 left, 1 right). Closing arms the grasp; it engages on a later step once the
+  // hand touches a graspable object near the palm. Opening releases at once.
+  void set_gripper(int hand, bool closed);
+  bool gripper_closed(int hand) const { return hands_[check_hand(hand)].closed; }
+  int held_body(int hand) const;      // the held object's body id, -1 when none
+  std::string held_name(int hand) const;  // "" when none
+  // Free objects the scene made graspable (the welds' second bodies), body ids.
+  const std::vector<int>& graspable_bodies() const { return graspable_; }
+
   bool command_timed_out() const;  // damping is being applied instead of the command
   int64_t tick() const { return tick_; }
   double time() const { return data_->time; }  // physics time since the last reset, s
@@ -92,6 +114,11 @@ class MujocoSim {
   };
   void apply_motor_law();
   void apply_external_forces();
+  void find_grasp_welds();
+  void update_grasps();  // engages armed welds whose conditions hold (contacts must be current)
+  double palm_distance(int hand, int body) const;
+  bool touching(int hand, int body);
+  static int check_hand(int hand);
   int sensor_adr(const char* name, int dim) const;
 
   RobotConfig robot_;
@@ -116,6 +143,18 @@ class MujocoSim {
   std::array<double, 3> push_force_{};
   double push_until_ = -1.0;
   bool stage1_current_ = false;  // mj_step1 results match the current qpos/qvel
+
+  struct Weld {
+    int eq = -1, body = -1;
+  };
+  struct Hand {
+    int body = -1, palm_site = -1;
+    std::vector<Weld> welds;  // one per graspable object
+    bool closed = false;
+    int held = -1;            // index into welds
+  };
+  std::array<Hand, 2> hands_{};
+  std::vector<int> graspable_;
 };
 
 }  // namespace handoff

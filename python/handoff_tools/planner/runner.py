@@ -1,0 +1,377 @@
+"""The planner's runner: atomic tasks -> the 10-D command (50 Hz) plus the grippers.
+
+One `PlanRunner` serves both execution modes: `step(obs)` is called every 0.02 s of sim
+time with what the robot link reports (joint angles, base odometry, what each gripper
+holds, and a MuJoCo `MjData` synchronised to the world for the head camera), and returns
+the command to send. In-process (tasks/inprocess.py) the caller advances the episode
+stepper 10 ticks between calls; over LCM (tasks/lcm_runner.py) the planner process calls it
+on every 10th robot state and publishes command_t and gripper_t.
+
+Per atomic task:
+  go_to   perceive the target, walk (tracker) to its stand-off, re-perceiving at
+          `PerceptionConfig.rate_hz` (the waypoint carried by odometry in between)
+  pick    walk so the object sits at the hand's grasp spot, re-perceive (phase change),
+          the pick skill's phases; after `grasp` the hand must hold the object
+  place   walk to the target (carry speed), re-perceive, the place skill's phases;
+          after `release` the hand must be empty
+  hand_off  the hand-off skill in place; the receiver must hold it, the giver not
+An object that is not in view is searched for by turning in place (one full turn).
+Any PlannerError ends the plan: the robot is brought to a safe hold (zero velocity, arms
+to the hold pose, grippers kept as they are, so a held object is not dropped) and the
+error's message is the failure reason.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Iterator
+
+import numpy as np
+
+from handoff_tools.planner import skills as sk
+from handoff_tools.planner.detector import words
+from handoff_tools.planner.errors import PerceptionError, PlannerError, SkillError
+from handoff_tools.planner.kinematics import joint_map
+from handoff_tools.planner.perception import Perception
+from handoff_tools.planner.pose2d import Pose2D, wrap_angle
+from handoff_tools.planner.tasks import GoTo, Hand, HandOff, Pick, Place, Plan
+from handoff_tools.planner.skills import _hands
+from handoff_tools.planner.waypoint_tracker import TrackerConfig, VelocityLimits, Waypoint, WaypointTracker
+
+DEBUG = False
+PERIOD_S = 0.02  # the controller's command rate
+# Phases whose wrist targets sit at the object or the place spot (the rest are body-relative).
+WORLD_ANCHORED = {sk.Phase.SQUAT, sk.Phase.REACH, sk.Phase.APPROACH, sk.Phase.GRASP, sk.Phase.LIFT,
+                  sk.Phase.ABOVE, sk.Phase.LOWER, sk.Phase.RELEASE, sk.Phase.RETREAT}
+
+
+class RunnerError(PlannerError):
+    """The plan could not be carried out (the message is the failure reason)."""
+
+
+@dataclass
+class Observation:
+    t: float                              # sim time since the policy took over, s
+    q: np.ndarray                         # motor-order joint angles
+    base: tuple[float, float, float, float]   # odometry: x, y, z, yaw (world)
+    held: tuple[str, str]                 # body each hand holds ("" none): left, right
+    data_fn: Callable[[], object]         # -> MjData of the world now (head camera)
+
+
+@dataclass
+class Output:
+    command: list[float]
+    grip_left: bool
+    grip_right: bool
+
+
+@dataclass(frozen=True)
+class RunnerConfig:
+    grasp_offset_y_m: float = 0.12      # the object this far to the grasping hand's side at the grasp
+    grasp_distance_m: float = 0.32      # pelvis -> object centre at the grasp (along the heading)
+    place_distance_m: float = 0.32
+    go_to_stand_off_m: float = 0.45
+    carry_speed: float = 0.6            # velocity limits scale while holding something
+    walk_timeout_s: float = 30.0
+    scan_rate_rad_s: float = 0.6        # turning in place to find an object not in view
+    scan_look_period_s: float = 1.0
+    min_speed: float = 0.15             # walking commands are at least this (m/s, rad/s)
+    raise_s: float = 1.0                # wrists up to the grasp height before the reach
+    settle_s: float = 0.6               # standing still before a re-perception and a skill
+    hold_s: float = 1.5                 # the safe hold's arm motion
+    skill: sk.SkillConfig = field(default_factory=sk.SkillConfig)
+    tracker: TrackerConfig = field(default_factory=TrackerConfig)
+
+
+@dataclass
+class PhaseRecord:
+    name: str
+    start_s: float
+    end_s: float | None = None
+
+
+class PlanRunner:
+    def __init__(self, plan: Plan, perception: Perception, joint_names, config: RunnerConfig = RunnerConfig(),
+                 limits: VelocityLimits | None = None):
+        self.plan = plan
+        self.perception = perception
+        self.joint_names = list(joint_names)
+        self.cfg = config
+        self.limits = limits or config.tracker.limits
+        self.upper = config.skill.rest_pose()
+        self.grips = [False, False]
+        self.phases: list[PhaseRecord] = []
+        self.failure: str | None = None
+        self.done = False
+        self.obs: Observation | None = None
+        self.sightings: list = []       # (t, query, Sighting) for drawing
+        self.holding: dict[Hand, tuple[str, tuple]] = {}   # hand -> (object label, size) it picked
+        self._gen: Iterator[Output] | None = None
+
+    # -------------------------------------------------------------- the 50 Hz step
+    def step(self, obs: Observation) -> Output:
+        self.obs = obs
+        if self._gen is None:
+            self._gen = self._run()
+        try:
+            return next(self._gen)
+        except StopIteration:
+            self.done = True
+            return self._hold_output()
+        except PlannerError as exc:
+            self._fail(str(exc))
+            return next(self._gen)
+
+    def _fail(self, reason: str) -> None:
+        self.failure = reason
+        self._end_phase()
+        self._begin_phase("safe_hold")
+        self._gen = self._safe_hold()
+
+    def _hold_output(self) -> Output:
+        return Output(self.upper.command(), *self.grips)
+
+    def _out(self, vx=0.0, vy=0.0, wz=0.0) -> Output:
+        return Output(self.upper.command(vx, vy, wz), *self.grips)
+
+    def _begin_phase(self, name: str) -> None:
+        self.phases.append(PhaseRecord(name, self.obs.t))
+
+    def _end_phase(self) -> None:
+        if self.phases and self.phases[-1].end_s is None:
+            self.phases[-1].end_s = self.obs.t
+
+    def _run(self) -> Iterator[Output]:
+        for task in self.plan.tasks:
+            if isinstance(task, GoTo):
+                yield from self._walk_to(task.target, self.cfg.go_to_stand_off_m, 0.0, "go_to")
+            elif isinstance(task, Pick):
+                yield from self._pick(task)
+            elif isinstance(task, Place):
+                yield from self._place(task)
+            elif isinstance(task, HandOff):
+                yield from self._hand_off(task)
+        self._begin_phase("rest")
+        yield from self._settle(1.0)
+        self._end_phase()
+
+    def _safe_hold(self) -> Iterator[Output]:
+        start = self.upper
+        rest = self.cfg.skill.rest_pose()
+        # The arms go to the hold pose except a hand that holds something keeps its place.
+        target = rest
+        for i, hand in enumerate((Hand.LEFT, Hand.RIGHT)):
+            if self.grips[i]:
+                target = target.with_hand(hand, start.wrist(hand))
+        steps = max(1, int(round(self.cfg.hold_s / PERIOD_S)))
+        for k in range(1, steps + 1):
+            s = sk.min_jerk(k / steps)
+            self.upper = sk.UpperBodyCommand(start.z + s * (target.z - start.z), sk._blend(start.left, target.left, s),
+                                             sk._blend(start.right, target.right, s))
+            yield self._out()
+        self._end_phase()
+        self.done = True
+        while True:
+            yield self._out()
+
+    # -------------------------------------------------------------- perception
+    def _pose(self) -> Pose2D:
+        x, y, _, yaw = self.obs.base
+        return Pose2D(x, y, yaw)
+
+    def _look(self, query: str):
+        """One perception tick; returns (sighting, world centre xyz)."""
+        obs = self.obs
+        sighting = self.perception.look(obs.data_fn(), joint_map(self.joint_names, obs.q), query, obs.t)
+        self.sightings.append((obs.t, query, sighting))
+        centre = sighting.estimate.centre
+        xy = self._pose().apply(centre[:2])
+        return sighting, np.array([xy[0], xy[1], centre[2] + obs.base[2]])
+
+    def _find(self, query: str):
+        """Look; if not in view, turn in place looking every scan period, one full turn at most.
+        A detector with a closed vocabulary (the segmentation stand-in) rejects an unknown
+        object at once instead of searching for it."""
+        known = getattr(self.perception.detector, "objects", None)
+        if known is not None and not any(words(query) <= o.words for o in known):
+            raise PerceptionError(f"unknown object '{query}': the detector has no such label (it knows "
+                                  f"{', '.join(sorted(o.name for o in known))})")
+        try:
+            return self._look(query)
+        except PerceptionError:
+            pass
+        turned, last_look, yaw = 0.0, self.obs.t, self.obs.base[3]
+        while True:
+            yield self._out(wz=self.cfg.scan_rate_rad_s)
+            turned += abs(wrap_angle(self.obs.base[3] - yaw))
+            yaw = self.obs.base[3]
+            if self.obs.t - last_look >= self.cfg.scan_look_period_s:
+                last_look = self.obs.t
+                try:
+                    found = self._look(query)
+                    yield from self._settle(0.4)
+                    return found
+                except PerceptionError:
+                    if turned >= 2.0 * math.pi:
+                        raise PerceptionError(f"'{query}' is out of view: not seen by the head camera after "
+                                              "a full turn in place") from None
+
+    # -------------------------------------------------------------- walking
+    def _settle(self, seconds: float) -> Iterator[Output]:
+        for _ in range(max(1, int(round(seconds / PERIOD_S)))):
+            yield self._out()
+
+    def _walk_to(self, query: str, stand_off: float, lateral: float, phase: str) -> Iterator[Output]:
+        """Walk until `query` is `stand_off` ahead and `lateral` to the left (pelvis frame), facing
+        the direction it was first seen in (fixed in the world, so re-perception moves only the point)."""
+        self._begin_phase(f"{phase}:walk")
+        found = yield from self._find(query)
+        _, world = found
+        here = self._pose()
+        heading = math.atan2(world[1] - here.y, world[0] - here.x)
+        holding = any(self.grips)
+        limits = self.limits.scaled(self.cfg.carry_speed) if holding else self.limits
+        tracker = WaypointTracker(TrackerConfig(**{**self.cfg.tracker.__dict__, "stand_off_m": stand_off,
+                                                   "limits": limits}))
+        side = np.array([-math.sin(heading), math.cos(heading)])
+        start = self.obs.t
+        while True:
+            if self.perception.is_due(self.obs.t):
+                try:
+                    _, world = self._look(query)
+                except PerceptionError:
+                    pass   # keep the odometry-carried waypoint; close objects can leave the view
+            pose = self._pose()
+            # Aim `lateral` beside the target, arriving along `heading`: the target then lies
+            # `stand_off` ahead and `lateral` to the right of the pelvis.
+            aim = pose.inverse().apply(world[:2] + lateral * side)
+            if DEBUG: print("walk", query, np.round(world, 3), np.round(aim, 3), round(heading, 3), flush=True)
+            out = tracker.update(Waypoint(float(aim[0]), float(aim[1]), wrap_angle(heading - pose.yaw)))
+            if out.arrived:
+                break
+            if self.obs.t - start > self.cfg.walk_timeout_s:
+                raise RunnerError(f"could not reach '{query}' within {self.cfg.walk_timeout_s:.0f} s "
+                                  f"({out.position_error:.2f} m away)")
+            yield self._out(*self._above_gate(out))
+        yield from self._settle(self.cfg.settle_s)
+        self._end_phase()
+
+    def _above_gate(self, out) -> tuple[float, float, float]:
+        """The tracker's command raised to at least `min_speed`: the whole-body controller
+        treats a velocity below its gate (0.1) as standing and stops stepping, so the last
+        centimetres would never be walked."""
+        v = np.array([out.vx, out.vy])
+        speed, wz = float(np.linalg.norm(v)), out.wz
+        floor = self.cfg.min_speed
+        if out.position_error > self.cfg.tracker.position_tolerance_m and 1e-9 < speed < floor:
+            v *= floor / speed
+        elif speed < floor and abs(out.heading_error) > self.cfg.tracker.heading_tolerance_rad and abs(wz) < floor:
+            wz = math.copysign(floor, wz if wz != 0.0 else out.heading_error)
+        return float(v[0]), float(v[1]), float(wz)
+
+    # -------------------------------------------------------------- skills
+    def _skill(self, skill, name: str, after: dict[sk.Phase, Callable[[], None]] | None = None,
+               anchor: Pose2D | None = None) -> Iterator[Output]:
+        """Play the skill's phases. With `anchor` (the pose at the sighting), the phases whose
+        targets are fixed in the world (at the object or the spot) are corrected for the
+        pelvis's drift since then: the stepping-in-place walker turns ~0.1 rad in a few s."""
+        start = self.upper
+        frames = sk.keyframes(skill, start, self.cfg.skill)
+        for frame in frames:
+            self._begin_phase(f"{name}:{frame.phase.value}")
+            steps = max(1, int(round(frame.duration_s / PERIOD_S)))
+            for k in range(1, steps + 1):
+                cmd = sk.command_at(skill, frame.phase, k * PERIOD_S, start, self.cfg.skill)
+                self.upper = cmd
+                self.grips = [cmd.grip_left, cmd.grip_right]
+                if anchor is not None and frame.phase in WORLD_ANCHORED:
+                    yield Output(self._drift_corrected(cmd, anchor).command(), *self.grips)
+                else:
+                    yield self._out()
+            self._end_phase()
+            if after and frame.phase in after:
+                after[frame.phase]()
+
+    def _drift_corrected(self, cmd: sk.UpperBodyCommand, anchor: Pose2D) -> sk.UpperBodyCommand:
+        delta = anchor.inverse().compose(self._pose())      # the pelvis now, in the sighting's frame
+        back = delta.inverse()
+        out = cmd
+        for hand in (Hand.LEFT, Hand.RIGHT):
+            w = cmd.wrist(hand)
+            xy = back.apply(w[:2])
+            out = out.with_hand(hand, (float(xy[0]), float(xy[1]), float(w[2])))
+        return out
+
+    def _raise_hands(self, hand: Hand, height: float) -> Iterator[Output]:
+        """Lift the acting wrists to the grasp height close to the body before reaching forward,
+        so the hand does not sweep into the front of the table the object stands on."""
+        self._begin_phase("pick:raise")
+        start, target = self.upper, self.upper
+        for h in _hands(hand):
+            hold = self.cfg.skill.hold(h)
+            target = target.with_hand(h, (float(hold[0]), float(hold[1]), height))
+        steps = int(round(self.cfg.raise_s / PERIOD_S))
+        for k in range(1, steps + 1):
+            s = sk.min_jerk(k / steps)
+            self.upper = sk.UpperBodyCommand(start.z, sk._blend(start.left, target.left, s),
+                                             sk._blend(start.right, target.right, s), *self.grips)
+            yield self._out()
+        self._end_phase()
+
+    def _hand_indices(self, hand: Hand) -> list[int]:
+        return [0, 1] if hand is Hand.BOTH else [0 if hand is Hand.LEFT else 1]
+
+    def _check_held(self, hand: Hand, name: str, held: bool, what: str) -> None:
+        for i in self._hand_indices(hand):
+            side = "left" if i == 0 else "right"
+            if held and self.obs.held[i] != name:
+                raise RunnerError(f"{what}: the {side} hand did not grasp '{name}'"
+                                  + (f" (it holds '{self.obs.held[i]}')" if self.obs.held[i] else ""))
+            if not held and self.obs.held[i] == name:
+                raise RunnerError(f"{what}: the {side} hand still holds '{name}'")
+
+    def _side_offset(self, hand: Hand) -> float:
+        """Where the object should sit sideways: to the grasping hand's side, centred for both."""
+        return {Hand.LEFT: -1.0, Hand.RIGHT: 1.0, Hand.BOTH: 0.0}[hand] * self.cfg.grasp_offset_y_m
+
+    def _pick(self, task: Pick) -> Iterator[Output]:
+        yield from self._walk_to(task.object, self.cfg.grasp_distance_m, self._side_offset(task.hand), "pick")
+        self._begin_phase("pick:perceive")
+        found = yield from self._find(task.object)
+        sighting, _ = found
+        anchor = self._pose()
+        self._end_phase()
+        est = sighting.estimate
+        target = sk.ObjectTarget(tuple(est.centre), tuple(est.size), self.obs.base[2])
+        yield from self._raise_hands(task.hand, float(est.centre[2]))
+        for h in _hands(task.hand):
+            self.holding[h] = (est.label, tuple(est.size))
+        yield from self._skill(sk.PickSkill(task.hand, target), "pick",
+                               {sk.Phase.GRASP: lambda: self._check_held(task.hand, est.label, True, "pick")},
+                               anchor)
+
+    def _place(self, task: Place) -> Iterator[Output]:
+        yield from self._walk_to(task.target, self.cfg.place_distance_m, self._side_offset(task.hand), "place")
+        self._begin_phase("place:perceive")
+        found = yield from self._find(task.target)
+        sighting, _ = found
+        anchor = self._pose()
+        self._end_phase()
+        est = sighting.estimate
+        spot = (float(est.centre[0]), float(est.centre[1]), float(est.upper[2]))
+        name, size = self.holding.get(_hands(task.hand)[0], (task.object, (0.06, 0.06, 0.12)))
+        target = sk.PlaceTarget(spot, size, self.obs.base[2])
+        yield from self._skill(sk.PlaceSkill(task.hand, target), "place",
+                               {sk.Phase.RELEASE: lambda: self._check_held(task.hand, name, False, "place")},
+                               anchor)
+
+    def _hand_off(self, task: HandOff) -> Iterator[Output]:
+        name, size = self.holding.pop(task.from_hand, (task.object, (0.06, 0.06, 0.12)))
+        self.holding[task.to_hand] = (name, size)
+        yield from self._skill(sk.HandOffSkill(task.from_hand, task.to_hand), "hand_off", {
+            sk.Phase.GRASP: lambda: self._check_held(task.to_hand, name, True, "hand-off"),
+            sk.Phase.RELEASE: lambda: self._check_held(task.from_hand, name, False, "hand-off")})
+
+
+__all__ = ["Observation", "Output", "PlanRunner", "RunnerConfig", "RunnerError", "SkillError"]

@@ -1,0 +1,83 @@
+"""`handoff task list` and `handoff task run NAME --policy P --seeds 0-9 --out DIR
+[--instruction "..."] [--render] [--llm-config FILE]` -> DIR/results.json.
+
+Trials run in-process on the episode stepper (the bridge's MujocoSim + the Controller in
+lockstep). Exit status 0 when every seed succeeded, 1 when some failed, 2 on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+from handoff_tools.planner.errors import PlannerError
+
+
+def add_task_parser(sub: argparse._SubParsersAction) -> None:
+    task = sub.add_parser("task", help="the loco-manipulation tasks in sim").add_subparsers(dest="task_command",
+                                                                                        required=True)
+    task.add_parser("list", help="list the tasks and their success rules")
+    run = task.add_parser("run", help="run a task over seeds; writes DIR/results.json")
+    run.add_argument("name", metavar="NAME")
+    run.add_argument("--policy", default="holosoma-g1-wbc")
+    run.add_argument("--seeds", default="0", help="N, A-B or a comma list (default 0)")
+    run.add_argument("--out", required=True, metavar="DIR")
+    run.add_argument("--instruction", default=None, help="instead of the task's default instruction")
+    run.add_argument("--render", action="store_true", help="DIR/render/seed<N>/: external + head camera frames, mp4")
+    run.add_argument("--llm-config", default=None, metavar="FILE", help="LLM fallback for the reasoner")
+
+
+def cmd_task(args: argparse.Namespace) -> int:
+    os.environ.setdefault("MUJOCO_GL", "osmesa")
+    os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+    from handoff_tools.tasks.catalog import TASKS, get_task, parse_seeds
+
+    if args.task_command == "list":
+        for spec in TASKS.values():
+            extra = " (needs the controller's z)" if spec.needs_squat else ""
+            print(f"{spec.name:22s} {spec.summary}{extra}\n{'':22s} \"{spec.instruction}\"  "
+                  f"goals: {', '.join(f'{g.object} on {g.region}' for g in spec.goals)}; "
+                  f"limit {spec.time_limit_s:.0f} s")
+        return 0
+    try:
+        spec = get_task(args.name)
+        seeds = parse_seeds(args.seeds)
+        llm = None
+        if args.llm_config or os.environ.get("HANDOFF_LLM_BASE_URL"):
+            from handoff_tools.planner.llm_client import ChatClient
+            from handoff_tools.planner.llm_config import load_llm_config
+            config = load_llm_config(args.llm_config)
+            llm = ChatClient(config) if config else None
+    except PlannerError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    results = run_task(spec, seeds, args.policy, Path(args.out), args.instruction, args.render, llm)
+    return 0 if results["success_rate"] == 1.0 else 1
+
+
+def run_task(spec, seeds, policy: str, out: Path, instruction=None, render: bool = False, llm=None) -> dict:
+    from handoff_tools.tasks.inprocess import run_inprocess
+
+    out.mkdir(parents=True, exist_ok=True)
+    per_seed = []
+    for seed in seeds:
+        recorder = None
+        if render:
+            from handoff_tools.tasks.render import Recorder
+            recorder = Recorder(out / "render" / f"seed{seed}")
+        result, world = run_inprocess(spec, seed, policy, instruction, llm=llm,
+                                      on_step=recorder.on_step if recorder else None)
+        if recorder is not None:
+            recorder.finish(world)
+        per_seed.append(result.to_dict())
+        print(f"[task] {spec.name} seed {seed}: {'success' if result.success else 'FAIL'} - {result.reason} "
+              f"({result.sim_time_s:.1f} s sim, {result.wall_time_s:.1f} s wall)", flush=True)
+    rate = sum(r["success"] for r in per_seed) / len(per_seed)
+    results = {"task": spec.name, "policy": policy, "instruction": instruction or spec.instruction,
+               "success_rate": rate, "seeds": per_seed}
+    (out / "results.json").write_text(json.dumps(results, indent=1))
+    print(f"[task] {spec.name}: success rate {rate:.2f} over {len(per_seed)} seed(s) -> {out / 'results.json'}")
+    return results
