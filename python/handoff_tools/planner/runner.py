@@ -39,7 +39,6 @@ from handoff_tools.planner.tasks import GoTo, Hand, HandOff, Pick, Place, Plan
 from handoff_tools.planner.skills import _hands
 from handoff_tools.planner.waypoint_tracker import TrackerConfig, VelocityLimits, Waypoint, WaypointTracker
 
-DEBUG = False
 PERIOD_S = 0.02  # the controller's command rate
 # Phases whose wrist targets sit at the object or the place spot (the rest are body-relative).
 WORLD_ANCHORED = {sk.Phase.SQUAT, sk.Phase.REACH, sk.Phase.APPROACH, sk.Phase.GRASP, sk.Phase.LIFT,
@@ -246,7 +245,6 @@ class PlanRunner:
             # Aim `lateral` beside the target, arriving along `heading`: the target then lies
             # `stand_off` ahead and `lateral` to the right of the pelvis.
             aim = pose.inverse().apply(world[:2] + lateral * side)
-            if DEBUG: print("walk", query, np.round(world, 3), np.round(aim, 3), round(heading, 3), flush=True)
             out = tracker.update(Waypoint(float(aim[0]), float(aim[1]), wrap_angle(heading - pose.yaw)))
             if out.arrived:
                 break
