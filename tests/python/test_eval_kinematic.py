@@ -106,7 +106,7 @@ def test_kinematic_bound_run_scores_its_own_discovered_hull(tmp_path):
     from handoff_tools.eval.workspace import WorkspaceProtocol, hull_of, read_trials
 
     p = WorkspaceProtocol(discovery=40, accuracy=12)
-    rep = run_kinematic_bound(tmp_path, p, workers=1, quiet=True, plot=False)
+    rep = run_kinematic_bound(tmp_path, p, workers=1, quiet=True, plot=False, command="first")
     data = json.loads((tmp_path / "workspace.json").read_text())
     assert data["label"] == LABEL and data["complete"] and data["trials"] == 52
     rows = read_trials(tmp_path / "workspace_trials.csv")
@@ -120,5 +120,11 @@ def test_kinematic_bound_run_scores_its_own_discovered_hull(tmp_path):
     assert rep["feasible_frac"] == pytest.approx(frac)
     assert rep["robust_ws_m3"] == pytest.approx(hull.volume * frac)
     assert metrics.hull_volume(pts) <= hull.volume + 1e-12
-    again = run_kinematic_bound(tmp_path, p, workers=1, quiet=True, plot=False)   # reused, not rerun
+    again = run_kinematic_bound(tmp_path, p, workers=1, quiet=True, plot=False)   # trials reused, not rerun
     assert again["feasible_frac"] == rep["feasible_frac"] and len(read_trials(tmp_path / "workspace_trials.csv")) == 52
+    # A controller's run picking the bound up leaves its result (and who made it) as it was.
+    reused = run_kinematic_bound(tmp_path, p, quiet=True, plot=False, command="a controller's run", reuse=True)
+    assert reused["provenance"]["command"] == again["provenance"]["command"] != "a controller's run"
+    other = run_kinematic_bound(tmp_path, WorkspaceProtocol(discovery=40, accuracy=12, measure_s=1.0), quiet=True,
+                                plot=False, command="short", reuse=True)         # dynamics do not matter
+    assert other["provenance"]["command"] == again["provenance"]["command"]

@@ -214,11 +214,34 @@ def kinematic_trial(solver: KinematicArms, trial_id: str, set_name: str, index: 
                      stopped_s=float("nan"))
 
 
+# The protocol fields the bound depends on (no dynamics: warm-up, settle, drift... do not).
+KINEMATIC_PROTOCOL_FIELDS = ("discovery", "accuracy", "seed", "box_m", "tolerance_m", "pairing", "hull_points",
+                             "accuracy_targets")
+
+
+def _finished(out: Path, protocol, run_id: dict) -> dict | None:
+    """`out`'s workspace.json when it is a complete bound of this protocol (left as it is,
+    provenance included), else None."""
+    import json
+    try:
+        data = json.loads((out / "workspace.json").read_text())
+        same_run = json.loads((out / "workspace_run.json").read_text()) == json.loads(json.dumps(run_id))
+    except (OSError, ValueError):
+        return None
+    p = data.get("protocol", {})
+    same = all(p.get(k) == getattr(protocol, k) for k in KINEMATIC_PROTOCOL_FIELDS)
+    combine = data.get("choices", {}).get("combine") == protocol.combine_mode()
+    return data if same and same_run and combine and data.get("complete") else None
+
+
 def run_kinematic_bound(out_dir, protocol=None, workers: int | None = None, quiet: bool = False,
                         plot: bool = True, fresh: bool = False, score_only: bool = False,
-                        config: KinematicConfig | None = None, command: str | None = None) -> dict:
+                        config: KinematicConfig | None = None, command: str | None = None,
+                        reuse: bool = False) -> dict:
     """The workspace protocol (same targets, same scoring) for the ideal kinematic
-    controller, resumable like a controller's run; writes `out_dir`/workspace.json."""
+    controller, resumable like a controller's run; writes `out_dir`/workspace.json.
+    `reuse`: a complete bound of the same protocol already there is returned untouched
+    (how a controller's run picks up the shared bound)."""
     from dataclasses import asdict
 
     from handoff_tools.eval.provenance import result_header
@@ -229,6 +252,10 @@ def run_kinematic_bound(out_dir, protocol=None, workers: int | None = None, quie
     run_id = {"controller": CONTROLLER, "kinematic": asdict(spec.config),
               "trial_protocol": {k: getattr(protocol, k) for k in ("seed", "box_m", "pairing", "tolerance_m")}}
     out = Path(out_dir)
+    if reuse and not (fresh or score_only):
+        done = _finished(out, protocol, run_id)
+        if done is not None:
+            return done
     s = run_trials(spec, kinematic_trial, out, protocol, run_id, workers, quiet, fresh, score_only)
     controller = {"policy": CONTROLLER, "adapter": "none", "ik_head": None,
                   "arms": "ideal: any waist + arm configuration inside the MJCF joint limits (collisions ignored)",

@@ -86,9 +86,9 @@ class EpisodeSpec:
         if self.cop_filter != "auto":
             why = f"--cop-filter {self.cop_filter}"
         elif self.adapted_interface:
-            why = "adapted-interface baseline: the paper applies the deploy filter to its own controller only"
+            why = "adapted-interface baseline; the paper applies the deploy filter to its own controller only"
         else:
-            why = "native policy: the deploy setting (config/runtime/sim.yaml controller.cop_filter)"
+            why = "native policy; the deploy setting, config/runtime/sim.yaml controller.cop_filter"
         return f"{'on' if on else 'off'} ({why})"
 
     def describe(self) -> dict:

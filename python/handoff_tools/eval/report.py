@@ -23,8 +23,8 @@ RESULT_FILES = ("velocity.json", "workspace.json")
 HEADER = ["Method", "|Δvx| (m/s) ↓", "|Δvy| (m/s) ↓", "|Δωz| (rad/s) ↓", "of-mean |Δvx| / |Δvy| / |Δωz|",
           "Feas. (%) ↑", "Robust WS (m³) ↑", "Hull (m³)"]
 DEFINITIONS = [
-    "|Δv·| is the paper's E_t|cmd − v(t)|: per command the mean over the measurement window's ticks of the "
-    "commanded minus the realized yaw-frame base twist, then the mean over the axis' commands (m/s, rad/s).",
+    "|Δv·| is the paper's E_t|cmd − v(t)|: per command the mean over the measurement window's ticks of "
+    "|commanded − realized| (the yaw-frame base twist), then the mean over the axis' commands (m/s, rad/s).",
     "of-mean is |cmd − mean_t v(t)| averaged over the commands, never larger than E_t: it forgives a gait that "
     "oscillates about the command.",
     "Feas. is the share of forward (x ≥ 0) wrist targets whose trial was feasible: both wrists within 15 cm "
@@ -158,7 +158,7 @@ def _cells(r: dict) -> list[str]:
     else:
         out = ["–"] * 4
     if w:
-        out += [f"{100 * w['feasible_frac']:.1f}", _volume(w["robust_ws_m3"]), _volume(w["hull_vol_m3"])]
+        out += [f"{100 * w['feasible_frac']:.1f}", _volume(w["robust_ws_m3"]), f"{w['hull_vol_m3']:.3f}"]
     else:
         out += ["–"] * 3
     return out

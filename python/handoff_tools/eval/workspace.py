@@ -437,7 +437,8 @@ def run_workspace(policy: str, out_dir, adapter: str = "none", protocol: Workspa
     extra = {}
     if kinematic_bound is not None:
         from handoff_tools.eval.kinematic import run_kinematic_bound
-        kb = run_kinematic_bound(kinematic_bound, protocol, workers, quiet=quiet, plot=plot, command=command)
+        kb = run_kinematic_bound(kinematic_bound, protocol, workers, quiet=quiet, plot=plot, command=command,
+                                 reuse=True)
         extra["kinematic_bound"] = {**{k: kb[k] for k in (*SCORE_KEYS, "hull_reason", "trials", "complete")},
                                     "dir": str(Path(kinematic_bound))}
     return write_workspace_json(out, s, protocol, result_header(controller, label, command),
