@@ -48,8 +48,15 @@ def test_native_policy_runs_both_protocols_and_reports_beside_the_baseline(tmp_p
     w = run_workspace(str(student_onnx), out, "none", WorkspaceProtocol(discovery=3, accuracy=1, **proto),
                       workers=2, quiet=True)
     assert len(v["points"]) == 6 and all(np.isfinite(v["mae"][a]) for a in ("vx", "vy", "wz"))
-    assert w["trials"] == 4 and w["ik_head"] is None
-    md, _ = write_report([out, REPO_ROOT / "results" / "holosoma_ik"], tmp_path / "report")
-    rows = [line for line in md.read_text().splitlines() if line.startswith("| ") and "↓" not in line][1:]
-    assert len(rows) == 2 and rows[0].startswith("| student_random | ") and rows[1].startswith("| holosoma-g1-walk + IK | 0.22 | 0.35 | 0.03 | 1.5 |")
-    assert json.loads((out / "workspace.json").read_text())["adapter"] == "none"
+    assert w["complete"] and w["trials"] == 3 + w["accuracy_trials"] and w["ik_head"] is None
+    baseline = REPO_ROOT / "results" / "holosoma_ik"
+    md, _ = write_report([out, baseline], tmp_path / "report")
+    rows = [line for line in md.read_text().splitlines() if line.startswith("| ") and "↓" not in line]
+    committed = json.loads((baseline / "velocity.json").read_text())["mae"]
+    ws = json.loads((baseline / "workspace.json").read_text())
+    assert len(rows) == 3 and rows[0].startswith("| student_random | ")
+    assert rows[1].startswith("| holosoma-g1-walk + IK | " + " | ".join(f"{committed[a]:.2f}" for a in ("vx", "vy", "wz")))
+    assert f" | {100 * ws['feasible_frac']:.1f} | " in rows[1]
+    assert rows[2].startswith("| kinematic bound")                  # the committed baseline's bound
+    data = json.loads((out / "workspace.json").read_text())
+    assert data["adapter"] == "none" and data["controller"]["cop_filter"] is True   # native: the deploy filter
