@@ -472,13 +472,13 @@ def plot_workspace(rows: list[dict], hull: metrics.Hull, report: dict, path) -> 
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.6))
     hull_pts = hull.hull.points[hull.hull.vertices] if hull.hull is not None else np.zeros((0, 3))
     for ax, (title, i, j) in zip(axes, views):
-        for set_name, marker, size in (("discovery", "o", 6), ("accuracy", "x", 12)):
+        for set_name, marker, size, miss in (("discovery", "o", 6, "0.78"), ("accuracy", "x", 12, "tab:red")):
             subset = [r for r in rows if r["set"] == set_name]
             if not subset:
                 continue
             tgt, ok = _points(subset, "target"), _flags(subset)
             fwd = tgt[:, 0] >= 0
-            ax.scatter(tgt[fwd & ~ok, i], tgt[fwd & ~ok, j], s=size, c="0.75", marker=marker, lw=0.8,
+            ax.scatter(tgt[fwd & ~ok, i], tgt[fwd & ~ok, j], s=size, c=miss, marker=marker, lw=0.8,
                        label=f"{set_name}: infeasible")
             ax.scatter(tgt[fwd & ok, i], tgt[fwd & ok, j], s=size, c="tab:green", marker=marker, lw=0.8,
                        label=f"{set_name}: feasible")
