@@ -314,7 +314,7 @@ def _qp_objective(configuration, tasks, damping):
 
 
 class CompiledIKArms:
-    """The same arm head compiled (runtime/sim_bridge/diff_ik_arms.hpp): the closed-form QP
+    """The same arm head compiled (runtime/ik/diff_ik_arms.hpp): the closed-form QP
     above solved exactly by a box-QP active-set method instead of daqp/quadprog (the QP is
     strictly convex, so the optimum is the same; tests check the targets agree with this
     module's mink head). In an episode stepped in C++ it runs inside the stepper at the
