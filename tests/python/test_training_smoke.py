@@ -50,4 +50,5 @@ def test_h100_script_cpu_twin(tmp_path):
     assert len(velocity["points"]) == 6 and velocity["adapter"] == "none"
     assert json.loads((tmp_path / "eval" / "workspace.json").read_text())["trials"] == 4
     report = (tmp_path / "report.txt").read_text() + "".join(p.read_text() for p in (tmp_path / "eval").glob("*.md"))
-    assert "holosoma-g1-walk + IK | 0.22" in report
+    baseline = json.loads((ROOT / "results" / "holosoma_ik" / "velocity.json").read_text())
+    assert f"holosoma-g1-walk + IK | {baseline['mae']['vx']:.2f}" in report   # the committed baseline's row

@@ -15,7 +15,7 @@
 #   paper             PPO + context-gated KL with the walker on the body slice, the paper's C.5
 #                     settings (adaptive lr, sigma 1.0).
 # HANDOFF_EVAL: full (default: velocity sweep 20/axis, workspace 2000 + 400 targets, report),
-#   smoke (2 commands/axis, 4 workspace trials: the pipeline only), 0 (none).
+#   smoke (2 commands/axis, 4 workspace trials with the accuracy target drawn in the box, since 3 discovery trials rarely give a hull: the pipeline only), 0 (none).
 # Budget: training stops itself at HANDOFF_TRAIN_BUDGET_S (default 420 s) of wall time and still
 # exports the newest checkpoint (save interval 25); the full evaluation takes ~1-2 min on 16 cores.
 set -euo pipefail
@@ -52,7 +52,7 @@ cli export "$OUT/run" -o "$OUT/handoff_student.onnx" | tee "$OUT/export.json"
 cli policy inspect "$OUT/handoff_student.onnx" > "$OUT/inspect.txt"
 if [ "$EVAL" != 0 ]; then
   if [ "$EVAL" = smoke ]; then
-    VEL=(--points-per-axis 2 --warmup 0.2 --settle 0.4 --measure 0.4); WS=(--discovery 3 --accuracy 1)
+    VEL=(--points-per-axis 2 --warmup 0.2 --settle 0.4 --measure 0.4); WS=(--discovery 3 --accuracy 1 --accuracy-targets uniform-box)
   else
     VEL=(--points-per-axis 20); WS=(--discovery 2000 --accuracy 400 --seed 42)
   fi
