@@ -1,4 +1,4 @@
-"""The policy loop in pure Python, for comparison with handoff-bench (issue 2 §9).
+"""The policy loop in pure Python, for comparison with handoff-bench.
 
 `run`: numpy ReferenceObservation -> onnxruntime InferenceSession (1 intra / 1 inter
 thread, sequential) -> numpy action scale / clip / soft-limit clamp, timed per policy
@@ -25,7 +25,7 @@ import numpy as np
 
 from handoff_tools import CONFIG_DIR
 
-# Targets of issue 2 §9.
+# The runtime's latency and allocation targets (docs/benchmarks.md).
 TARGET_OVERHEAD_P99_US = 5.0
 TARGET_PY_OVER_CPP = 10.0
 TARGET_JITTER_P999_US = 200.0

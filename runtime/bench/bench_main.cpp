@@ -1,4 +1,4 @@
-// handoff-bench: the latency, allocation and jitter figures of issue 2 §9 for one
+// handoff-bench: the latency, allocation and jitter figures for one
 // policy. Prints a human summary and (--json FILE) the same figures as JSON, which
 // scripts/bench merges with the Python loop's figures into one table.
 //

@@ -251,7 +251,7 @@ bool CompositeWbc::begin_step(const RobotState& state, const CommandVector& comm
 
 void CompositeWbc::compose(const RobotState& state, const CommandVector& command, double* targets, double* kp,
                            double* kd, double* tau_ff) {
-  measure(state);
+  // q_measured_ / dq_measured_ are this step's: begin_step() measured the same state.
   if (!ik_->set_targets(command.data() + kLeftWristX, command.data() + kRightWristX)) {
     ++status_.wrist_targets_rejected;
   }

@@ -80,6 +80,7 @@ class CompositeWbc {
   bool begin_step(const RobotState& state, const CommandVector& command, CommandVector* base_command);
   // Arms from the IK, legs and waist blended toward the stance; writes the gains and
   // feed-forward the tracker should use (motor order). `targets` are the base policy's.
+  // Called after begin_step() with the same state (it reuses that step's measurement).
   void compose(const RobotState& state, const CommandVector& command, double* targets, double* kp, double* kd,
                double* tau_ff);
 

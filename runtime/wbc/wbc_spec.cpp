@@ -1,7 +1,9 @@
 #include "wbc/wbc_spec.hpp"
 
 #include <cmath>
+#include <initializer_list>
 #include <set>
+#include <sstream>
 
 #include "common/yaml_fields.hpp"
 
@@ -63,8 +65,25 @@ void check_known(const YAML::Node& node, const std::set<std::string>& known, con
   }
 }
 
-void positive(double value, const std::string& path, const std::string& file) {
-  if (!(value > 0.0)) fail(file, path, "must be > 0");
+// An optional number with its valid range: (lo, hi] when lo_open, else [lo, hi].
+struct Bounded {
+  const char* key;
+  double* value;
+  double lo, hi;
+  bool lo_open = false;
+};
+
+void read_bounded(const YAML::Node& node, const std::string& path, std::initializer_list<Bounded> fields,
+                  const std::string& file) {
+  for (const Bounded& f : fields) {
+    *f.value = optional_double(node, f.key, *f.value, path, file);
+    const bool above = f.lo_open ? *f.value > f.lo : *f.value >= f.lo;
+    if (!(above && *f.value <= f.hi)) {  // NaN fails too
+      std::ostringstream range;
+      range << (f.lo_open ? "(" : "[") << f.lo << ", " << f.hi << "]";
+      fail(file, join(path, f.key), "must be in " + range.str());
+    }
+  }
 }
 
 StanceSpec parse_stance(const YAML::Node& node, const PolicyContract& contract, const std::string& file) {
@@ -74,14 +93,16 @@ StanceSpec parse_stance(const YAML::Node& node, const PolicyContract& contract, 
               "stance", file);
   StanceSpec s;
   s.enabled = get_bool(node, "enabled", "stance", file);
-  s.nominal_height = optional_double(node, "nominal_height", s.nominal_height, "stance", file);
-  s.min_height = optional_double(node, "min_height", s.min_height, "stance", file);
-  s.max_height = optional_double(node, "max_height", s.max_height, "stance", file);
-  s.velocity_gate = optional_double(node, "velocity_gate", s.velocity_gate, "stance", file);
-  s.height_gate = optional_double(node, "height_gate", s.height_gate, "stance", file);
-  s.blend_s = optional_double(node, "blend_s", s.blend_s, "stance", file);
-  s.return_tolerance = optional_double(node, "return_tolerance", s.return_tolerance, "stance", file);
-  s.height_rate = optional_double(node, "height_rate", s.height_rate, "stance", file);
+  read_bounded(node, "stance",
+               {{"nominal_height", &s.nominal_height, 0.0, 1.5, true},
+                {"min_height", &s.min_height, 0.0, 1.5, true},
+                {"max_height", &s.max_height, 0.0, 1.5, true},
+                {"velocity_gate", &s.velocity_gate, 0.0, 2.0, true},
+                {"height_gate", &s.height_gate, 0.0, 0.5, true},
+                {"blend_s", &s.blend_s, 0.0, 5.0},
+                {"return_tolerance", &s.return_tolerance, 0.0, 0.5},
+                {"height_rate", &s.height_rate, 0.0, 1.0, true}},
+               file);
   if (!(s.min_height > 0.0 && s.min_height < s.nominal_height && s.nominal_height <= s.max_height)) {
     fail(file, "stance", "expected 0 < min_height < nominal_height <= max_height");
   }
@@ -90,30 +111,24 @@ StanceSpec parse_stance(const YAML::Node& node, const PolicyContract& contract, 
   if (std::abs(contract.command.hold[kHeight] - s.nominal_height) > 1e-9) {
     fail(file, "stance.nominal_height", "must equal command.hold's z (a stale command returns to the walker)");
   }
-  positive(s.velocity_gate, "stance.velocity_gate", file);
-  positive(s.height_gate, "stance.height_gate", file);
-  if (s.blend_s < 0.0 || s.blend_s > 5.0) fail(file, "stance.blend_s", "must be in [0, 5] s");
   if (!(s.return_tolerance >= s.height_gate)) {
     fail(file, "stance.return_tolerance", "must be >= stance.height_gate (else the walker could never return)");
   }
-  if (!(s.height_rate > 0.0 && s.height_rate <= 1.0)) fail(file, "stance.height_rate", "must be in (0, 1] m/s");
   StanceConfig& c = s.solver;
   c.min_height = s.min_height;
   c.max_height = s.max_height;
   c.nominal_height = s.nominal_height;
   c.height_rate = s.height_rate;
   c.policy_dt = contract.control_period_s;
-  const struct { const char* key; double* value; double lo, hi; } gains[] = {
-      {"kp_scale_legs", &c.kp_scale_legs, 0.5, 6.0},   {"kd_scale_legs", &c.kd_scale_legs, 0.5, 4.0},
-      {"kp_scale_waist", &c.kp_scale_waist, 0.5, 6.0}, {"kd_scale_waist", &c.kd_scale_waist, 0.5, 4.0},
-      {"com_damping", &c.com_damping, 0.0, 1000.0},    {"com_offset_x", &c.com_offset_x, -0.05, 0.05},
-      {"ankle_pitch_min", &c.ankle_pitch_min, -0.85, -0.3}};
-  for (const auto& g : gains) {
-    *g.value = optional_double(node, g.key, *g.value, "stance", file);
-    if (!(*g.value >= g.lo && *g.value <= g.hi)) {
-      fail(file, join("stance", g.key), "must be in [" + std::to_string(g.lo) + ", " + std::to_string(g.hi) + "]");
-    }
-  }
+  read_bounded(node, "stance",
+               {{"kp_scale_legs", &c.kp_scale_legs, 0.5, 6.0},
+                {"kd_scale_legs", &c.kd_scale_legs, 0.5, 4.0},
+                {"kp_scale_waist", &c.kp_scale_waist, 0.5, 6.0},
+                {"kd_scale_waist", &c.kd_scale_waist, 0.5, 4.0},
+                {"com_damping", &c.com_damping, 0.0, 1000.0},
+                {"com_offset_x", &c.com_offset_x, -0.05, 0.05},
+                {"ankle_pitch_min", &c.ankle_pitch_min, -0.85, -0.3}},
+               file);
   return s;
 }
 
@@ -147,10 +162,9 @@ WbcSpec WbcSpec::parse(const PolicyContract& contract, const RobotConfig& robot)
     check_known(arms, {"joints", "ready", "root_body", "wrist_bodies", "ik", "gravity_feedforward", "frozen_joints",
                        "kp_scale", "kd_scale"},
                 "arms", file);
-    spec.arms.kp_scale = optional_double(arms, "kp_scale", 1.0, "arms", file);
-    spec.arms.kd_scale = optional_double(arms, "kd_scale", 1.0, "arms", file);
-    if (!(spec.arms.kp_scale > 0.0 && spec.arms.kp_scale <= 4.0)) fail(file, "arms.kp_scale", "must be in (0, 4]");
-    if (!(spec.arms.kd_scale > 0.0 && spec.arms.kd_scale <= 4.0)) fail(file, "arms.kd_scale", "must be in (0, 4]");
+    read_bounded(arms, "arms",
+                 {{"kp_scale", &spec.arms.kp_scale, 0.0, 4.0, true}, {"kd_scale", &spec.arms.kd_scale, 0.0, 4.0, true}},
+                 file);
     if (arms["frozen_joints"].IsDefined()) {
       const std::string frozen = get_string(arms, "frozen_joints", "arms", file);
       if (frozen == "nominal") {
@@ -187,25 +201,21 @@ WbcSpec WbcSpec::parse(const PolicyContract& contract, const RobotConfig& robot)
                        "lowpass_tau_s", "pos_tol", "stall_tol", "step_tol", "limit_gain"},
                   "arms.ik", file);
       DiffIkConfig& c = spec.arms.ik;
-      c.wrist_cost = optional_double(ik, "wrist_cost", c.wrist_cost, "arms.ik", file);
-      c.posture_cost = optional_double(ik, "posture_cost", c.posture_cost, "arms.ik", file);
-      c.lm_damping = optional_double(ik, "lm_damping", c.lm_damping, "arms.ik", file);
-      c.solver_damping = optional_double(ik, "solver_damping", c.solver_damping, "arms.ik", file);
-      c.max_step_rad = optional_double(ik, "max_step_rad", c.max_step_rad, "arms.ik", file);
-      c.lowpass_tau_s = optional_double(ik, "lowpass_tau_s", c.lowpass_tau_s, "arms.ik", file);
-      c.pos_tol = optional_double(ik, "pos_tol", c.pos_tol, "arms.ik", file);
-      c.stall_tol = optional_double(ik, "stall_tol", c.stall_tol, "arms.ik", file);
-      c.step_tol = optional_double(ik, "step_tol", c.step_tol, "arms.ik", file);
-      c.limit_gain = optional_double(ik, "limit_gain", c.limit_gain, "arms.ik", file);
+      // solver_damping > 0 keeps the QP's H positive definite; max_step_rad and lowpass_tau_s 0 = off.
+      read_bounded(ik, "arms.ik",
+                   {{"wrist_cost", &c.wrist_cost, 0.0, 1e4, true},
+                    {"posture_cost", &c.posture_cost, 0.0, 1e4},
+                    {"lm_damping", &c.lm_damping, 0.0, 1e4},
+                    {"solver_damping", &c.solver_damping, 0.0, 1e4, true},
+                    {"max_step_rad", &c.max_step_rad, 0.0, 3.2},
+                    {"lowpass_tau_s", &c.lowpass_tau_s, 0.0, 10.0},
+                    {"pos_tol", &c.pos_tol, 0.0, 0.1, true},
+                    {"stall_tol", &c.stall_tol, 0.0, 0.1},
+                    {"step_tol", &c.step_tol, 0.0, 0.1},
+                    {"limit_gain", &c.limit_gain, 0.0, 1.0, true}},
+                   file);
       if (ik["max_iters"].IsDefined()) c.max_iters = get_int(ik, "max_iters", "arms.ik", file);
-      positive(c.wrist_cost, "arms.ik.wrist_cost", file);
-      if (c.posture_cost < 0.0) fail(file, "arms.ik.posture_cost", "must be >= 0");
-      if (c.lm_damping < 0.0) fail(file, "arms.ik.lm_damping", "must be >= 0");
-      positive(c.solver_damping, "arms.ik.solver_damping", file);  // keeps H positive definite
       if (c.max_iters < 1 || c.max_iters > 200) fail(file, "arms.ik.max_iters", "must be in [1, 200]");
-      if (c.max_step_rad < 0.0) fail(file, "arms.ik.max_step_rad", "must be >= 0 (0 = off)");
-      if (c.lowpass_tau_s < 0.0) fail(file, "arms.ik.lowpass_tau_s", "must be >= 0 (0 = off)");
-      if (c.limit_gain <= 0.0 || c.limit_gain > 1.0) fail(file, "arms.ik.limit_gain", "must be in (0, 1]");
     }
     spec.arms.ik.rate_hz = 1.0 / contract.control_period_s;  // the IK runs once per policy step
 

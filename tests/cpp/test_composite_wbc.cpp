@@ -11,7 +11,6 @@
 #include "common/robot_model.hpp"
 #include "controller/controller.hpp"
 #include "controller_fixture.hpp"
-#include "policy/policy_runner.hpp"
 #include "test_support.hpp"
 #include "wbc/composite_wbc.hpp"
 
@@ -190,15 +189,7 @@ TEST_F(CompositeController, NonFiniteWristTargetKeepsTheLastOne) {
 }
 
 TEST_F(CompositeController, PolicyTicksAllocateNoMoreThanOnnxRuntime) {
-  PolicyRunner bare;
-  bare.load(contract);
-  for (int i = 0; i < 3; ++i) bare.run();
-  long ort = 0;
-  {
-    bench::AllocationCount scope;
-    bare.run();
-    ort = scope.count();
-  }
+  const long ort = test::ort_run_allocations(contract);
   start_and_reach_policy();
   command = contract.command.hold;
   command[kLeftWristX] = 0.3;  // the IK iterates every call

@@ -47,15 +47,7 @@ TEST(ControllerAllocations, SteadyStateUpdateDoesNotAllocate) {
   const RobotConfig robot = RobotConfig::load(test::robot_yaml());
   const PolicyContract contract = PolicyContract::load(test::holosoma_yaml());
 
-  PolicyRunner bare;
-  bare.load(contract);
-  for (int i = 0; i < 3; ++i) bare.run();
-  long ort_run_allocations = 0;
-  {
-    bench::AllocationCount scope;
-    bare.run();
-    ort_run_allocations = scope.count();
-  }
+  const long ort_run_allocations = test::ort_run_allocations(contract);
 
   ControllerConfig config = ControllerConfig::load(test::source_path("config/runtime/sim.yaml"));
   config.stand_up_duration_s = 0.05;

@@ -10,9 +10,11 @@
 #include <regex>
 #include <string>
 
+#include "bench/allocation_counter.hpp"
 #include "common/policy_contract.hpp"
 #include "common/robot_config.hpp"
 #include "controller/controller.hpp"
+#include "policy/policy_runner.hpp"
 
 namespace handoff::test {
 
@@ -55,6 +57,17 @@ inline std::string replace_once(const std::string& text, const std::string& patt
   const std::regex re(pattern);
   EXPECT_TRUE(std::regex_search(text, match, re)) << "pattern not found: " << pattern;
   return std::regex_replace(text, re, with, std::regex_constants::format_first_only);
+}
+
+// What one warm, bare PolicyRunner::run of `contract` allocates: ONNX Runtime's own per-call
+// bookkeeping, the ceiling for a controller policy tick.
+inline long ort_run_allocations(const PolicyContract& contract) {
+  PolicyRunner bare;
+  bare.load(contract);
+  for (int i = 0; i < 3; ++i) bare.run();
+  bench::AllocationCount scope;
+  bare.run();
+  return scope.count();
 }
 
 inline void ensure_site_packages() { ::setenv("HANDOFF_SITE_PACKAGES", HANDOFF_SITE_PACKAGES, 0); }

@@ -1,5 +1,5 @@
 """A native HANDOFF-contract policy (10-D command, no IK adapter) through the protocol and
-into the report beside the baseline (issue 3, section 3). The policy is a randomly
+into the report beside the baseline. The policy is a randomly
 initialised student exported with its contract: asserted on the pipeline (the contract's
 1177-D observation, the command's wrist targets reaching the episode), not on skill."""
 import json

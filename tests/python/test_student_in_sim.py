@@ -1,4 +1,4 @@
-"""The exported student runs in `handoff sim --lockstep` over the C++ runtime (issue 6, section 4).
+"""The exported student runs in `handoff sim --lockstep` over the C++ runtime.
 
 A randomly initialised student is exported with `handoff_training.export.export_actor`
 (ONNX + the HANDOFF contract in its metadata, parity-checked), then run for 1 s of policy

@@ -1,4 +1,4 @@
-"""What the student learns in mjlab is what the runtime feeds it (sim-to-sim, issue 6 section 4).
+"""What the student learns in mjlab is what the runtime feeds it (sim-to-sim).
 
 The student env is stepped under moving actions; from its MuJoCo state (root orientation, the
 IMU gyro sensor, joint q/dq put in the robot YAML's motor order) the numpy reference builder

@@ -108,7 +108,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         print(json.dumps(describe(args.task)), flush=True)
         cfg = train_cfg(args.task)
     elif args.task != "student":
-        print(f"error: task '{args.task}' is not implemented yet (issue 6); available: student", file=sys.stderr)
+        print(f"error: task '{args.task}' is not implemented yet; available: student", file=sys.stderr)
         return 2
     else:
         cfg = TrainCfg(task=args.task, distill=args.distill, stability=args.stability)

@@ -46,7 +46,8 @@ def main(argv=None) -> int:
             export_checkpoint(ckpt, onnx)
             run_velocity(str(onnx), folder, "none", VelocityProtocol(), workers=args.workers, quiet=True, plot=False)
         result = json.loads(result_path.read_text())
-        rows.append({"iteration": it, **{f"mae_{a}": result["mae"][a] for a in ("vx", "vy", "wz")},
+        # |cmd - mean v|, the form results/training/cpu_demo3/checkpoint_eval.csv holds.
+        rows.append({"iteration": it, **{f"mae_{a}": result["mae_of_mean"][a] for a in ("vx", "vy", "wz")},
                      "falls": sum(result["falls"].values())})
         print(json.dumps(rows[-1]), flush=True)
     with open(out / "checkpoint_eval.csv", "w", newline="") as f:

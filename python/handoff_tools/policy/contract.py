@@ -14,7 +14,7 @@ import importlib.util
 import math
 import os
 import sysconfig
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -317,8 +317,6 @@ def _parse_command(command_node: Any, where: str) -> tuple[list[tuple[float, flo
 
 def _parse_composite(data: dict, source_path: str) -> PolicyContract:
     """A composite: its base policy's contract under the composite's name and command."""
-    import dataclasses
-
     where = source_path
     version = _req(data, "contract_version", where)
     if version != 1:
@@ -334,7 +332,7 @@ def _parse_composite(data: dict, source_path: str) -> PolicyContract:
     if robot != base.robot:
         raise ContractError(f"{where}: robot '{robot}' != the base policy's robot '{base.robot}'")
     ranges, hold = _parse_command(_req(data, "command", where), where)
-    return dataclasses.replace(
+    return replace(
         base, name=str(_req(data, "name", where)), source_path=source_path, kind="composite",
         base_name=base.name, base_source_path=base.source_path,
         command=CommandSpec(ranges=tuple(ranges), hold=hold), raw=data)

@@ -143,7 +143,7 @@ class Trainer:
                                                     base.num_envs,
                                                     scale.cpu(), offset.cpu(), JOINT_NAMES, device)
             else:
-                raise SystemExit(f"teacher '{tc.name}' has no checkpoint yet: train it first (issue 6)")
+                raise SystemExit(f"teacher '{tc.name}' has no checkpoint yet: train it first")
         self.iteration = 0
         if resume:
             self._resume()
