@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 
 from handoff_tools import REPO_ROOT
+from handoff_tools.errors import HandoffError
 
 DEFAULT_ROBOT = REPO_ROOT / "config" / "robots" / "g1_29dof.yaml"
 
@@ -215,6 +216,16 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
+    args.argv = argv          # commands that re-run themselves (a private network namespace, --gpus N)
+    try:
+        return _dispatch(args, argv)
+    except HandoffError as exc:
+        # A subcommand that has no handler of its own for a user error still ends in one line.
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _dispatch(args: argparse.Namespace, argv: list[str]) -> int:
     if args.subcommand == "policy":
         return cmd_policy_inspect(args)
     if args.subcommand == "sim":

@@ -30,7 +30,7 @@ def test_episode_is_deterministic_and_releases_the_band():
 def test_episode_matches_raw_mujoco_replay():
     """The loop is MuJoCo + controller only: replaying its torques/band forces in bare
     MuJoCo gives the identical trajectory."""
-    from handoff_tools.eval.episode import measure_throughput
+    from handoff_tools.eval.throughput import measure_throughput
     r = measure_throughput(seconds=1.0)
     assert r["same_trajectory"]
     assert r["episode_steps_per_s"] > 0 and r["raw_steps_per_s"] > 0

@@ -68,7 +68,7 @@ def test_bridge_levelling_band_changes_the_stand_up():
 
 
 def test_cpp_stepper_throughput_replays_in_bare_mujoco():
-    from handoff_tools.eval.episode import measure_throughput
+    from handoff_tools.eval.throughput import measure_throughput
     r = measure_throughput(seconds=1.0)
     assert r["stepper"] == "cpp" and r["same_trajectory"]
 
@@ -76,7 +76,7 @@ def test_cpp_stepper_throughput_replays_in_bare_mujoco():
 def test_throughput_in_concurrent_processes_replays_the_same_trajectory():
     """`handoff eval throughput --workers 2`: both processes time episode and raw replay
     together; the raw replay (mujoco.rollout, in C) follows each episode bit for bit."""
-    from handoff_tools.eval.episode import measure_throughput_parallel
+    from handoff_tools.eval.throughput import measure_throughput_parallel
     r = measure_throughput_parallel(seconds=0.5, adapter="ik", workers=2)
     assert r["workers"] == 2 and len(r["per_process"]) == 2 and r["same_trajectory"]
     assert r["ratio"] > 0 and r["raw_sim_s_per_wall_s"] > 0

@@ -65,7 +65,8 @@ def test_loco_teacher_smoke(tmp_path):
         if v.ndim == 2 and v.shape[1] == 86 + 3 + 99:
             crit[k] = v[:, :86 + 3]
     torch.save(data, s["checkpoint"])
-    with pytest.raises(SystemExit, match="start a new run folder"):
+    from handoff_training.errors import TrainingError
+    with pytest.raises(TrainingError, match="start a new run folder"):
         train_teacher("teacher-loco", tmp_path, smoke=True, num_envs=4, iterations=1, resume=True)
 
 

@@ -511,5 +511,6 @@ def test_trainer_no_dr_switch_and_resume_guard(tmp_path):
     from handoff_training.models.student import Critic
     data["critic"] = Critic(107 + 10).state_dict()
     torch.save(data, tmp_path / "run" / "model_1.pt")
-    with pytest.raises(SystemExit, match="117-D.*216-D"):
+    from handoff_training.errors import TrainingError
+    with pytest.raises(TrainingError, match="117-D.*216-D"):
         Trainer(cfg, tmp_path / "run", resume=True)

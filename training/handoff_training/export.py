@@ -11,6 +11,7 @@ import numpy as np
 import torch
 import yaml
 
+from handoff_tools.errors import HandoffError
 from handoff_training.models.student import ActorMean, StudentActor, StudentCfg
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -20,8 +21,8 @@ PARITY_TOL = 1e-5
 METADATA_KEY = "handoff_contract"
 
 
-class ExportError(RuntimeError):
-    pass
+class ExportError(HandoffError, RuntimeError):
+    """A checkpoint that cannot be found or exported; the message names it."""
 
 
 def find_checkpoint(run_or_checkpoint: str | Path) -> Path:

@@ -32,7 +32,7 @@ def make_cfg(task: str, num_envs: int):
         from handoff_training.tasks.recovery_env import recovery_env_cfg
         cfg = recovery_env_cfg()
     else:
-        raise SystemExit(f"unknown task {task}")
+        raise ValueError(f"unknown task {task}")
     cfg.scene.num_envs = num_envs
     return cfg
 

@@ -26,7 +26,9 @@ case "$STAGE" in
   ablation:*) TASK=${STAGE#ablation:}; DIR="$OUT/ablation-$TASK" ;;
   *) echo "unknown stage '$STAGE'" >&2; exit 2 ;;
 esac
-ARGS=(train "$TASK" --out "$DIR" --resume)
+ARGS=(train "$TASK" --out "$DIR")
+# Rerunning continues the stage; --resume alone refuses a folder with no checkpoint yet.
+compgen -G "$DIR/model_*.pt" > /dev/null && ARGS+=(--resume)
 if [ "$STAGE" = student ]; then
   for t in teacher-wbc teacher-loco teacher-recovery; do
     [ -d "$OUT/$t" ] || { echo "student stage needs $OUT/$t: run the $t stage first" >&2; exit 2; }

@@ -135,7 +135,7 @@ def _run(args: argparse.Namespace) -> int:
         print(f"wrote {md} and {html}")
         return 0
     if args.eval_command == "throughput":
-        from handoff_tools.eval.episode import measure_throughput_parallel
+        from handoff_tools.eval.throughput import measure_throughput_parallel
         print(json.dumps(measure_throughput_parallel(args.policy, args.seconds, args.adapter, args.workers),
                          indent=1))
         return 0

@@ -13,12 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
+from handoff_tools.errors import HandoffError
+
 NUM_JOINTS = 29
 NUM_BODIES = 30
 FIELDS = ("joint_pos", "joint_vel", "body_pos_w", "body_quat_w", "body_lin_vel_w", "body_ang_vel_w")
 
 
-class ClipError(ValueError):
+class ClipError(HandoffError, ValueError):
     """A bad motion file; the message names the file and the field."""
 
 

@@ -1,13 +1,13 @@
 """The planner's errors: every one derives from `PlannerError`, so a runner catches one class
 and writes its message as the failure reason. Configuration errors are also `ConfigError`s,
-the project's root for bad files and settings."""
+the project's root for bad files and settings; both are `HandoffError`s."""
 
 from __future__ import annotations
 
-from handoff_tools.robot.config import ConfigError
+from handoff_tools.errors import ConfigError, HandoffError
 
 
-class PlannerError(Exception):
+class PlannerError(HandoffError):
     """Root of the planner's errors; the message is meant to be shown as the failure reason."""
 
 

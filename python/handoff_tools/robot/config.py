@@ -13,9 +13,7 @@ from typing import Any
 
 import yaml
 
-
-class ConfigError(ValueError):
-    """An invalid configuration file; the message names the file and the field."""
+from handoff_tools.errors import ConfigError  # re-exported: callers import it from here
 
 
 @dataclass(frozen=True)

@@ -18,11 +18,13 @@ from typing import Protocol, Sequence
 
 import yaml
 
+from handoff_tools.errors import HandoffError
+
 COMMAND_DIM = 10
 VELOCITY_DIM = 3
 
 
-class CommandError(ValueError):
+class CommandError(HandoffError, ValueError):
     """A bad --command / schedule entry; the message names it."""
 
 

@@ -19,6 +19,7 @@ from typing import Callable
 
 import torch
 
+from handoff_training.errors import TrainingError
 from handoff_training.rl.config import PpoCfg
 
 
@@ -136,7 +137,7 @@ def _check_teacher_critic(ckpt: Path, runner) -> None:
     own = getattr(runner.alg, "_raw_critic", runner.alg.critic).state_dict()
     bad = [k for k, v in saved.items() if k in own and v.shape != own[k].shape]
     if bad:
-        raise SystemExit(f"{ckpt}: its critic was built for another observation size than this env's "
+        raise TrainingError(f"{ckpt}: its critic was built for another observation size than this env's "
                          f"(e.g. before the dr_params block; {bad[0]}: {tuple(saved[bad[0]].shape)} vs "
                          f"{tuple(own[bad[0]].shape)}): start a new run folder")
 
@@ -162,6 +163,10 @@ def train_teacher(task_name: str, out: str | Path, smoke: bool = False, num_envs
     save_every = save_interval or save_every
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    ckpts = sorted(out.glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[-1]))
+    if resume and not ckpts:      # checked before the env is built: that takes a while
+        raise TrainingError(f"--resume: {out} holds no model_*.pt to continue from "
+                            "(run without --resume to start a fresh run)")
     seed += int(os.environ.get("RANK", "0"))      # multi-GPU ranks (rsl-rl's): their own episodes
     torch.manual_seed(seed)
     env_cfg = task.env_cfg(ppo.num_envs, smoke, domain_rand=domain_rand)
@@ -170,11 +175,9 @@ def train_teacher(task_name: str, out: str | Path, smoke: bool = False, num_envs
     cfg = runner_cfg(task, ppo, iters, save_every, seed)
     runner = _runner_class(task_name)(env, cfg, str(out), device)
     if resume:
-        ckpts = sorted(out.glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[-1]))
-        if ckpts:
-            _check_teacher_critic(ckpts[-1], runner)
-            runner.load(str(ckpts[-1]))
-            print(f"[train] resumed from {ckpts[-1]}", flush=True)
+        _check_teacher_critic(ckpts[-1], runner)
+        runner.load(str(ckpts[-1]))
+        print(f"[train] resumed from {ckpts[-1]}", flush=True)
     t0 = time.perf_counter()
     runner.learn(iters)
     wall = time.perf_counter() - t0

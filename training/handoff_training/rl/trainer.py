@@ -19,6 +19,7 @@ import torch
 
 from handoff_training.distill.loss import (DistillationLoss, handoff_distillation_cfg, walker_distillation_cfg,
                                           walker_whole_body_distillation_cfg)
+from handoff_training.errors import TrainingError
 from handoff_training.models.student import Critic, StudentActor, StudentCfg
 from handoff_training.rl import distributed
 from handoff_training.rl.config import TrainCfg
@@ -42,7 +43,7 @@ def student_env_cfg_for(cfg: TrainCfg, task=None, rank: int = 0):
     from handoff_training.tasks.student_env import finalize_rewards, student_env_cfg
 
     if cfg.task != "student":
-        raise SystemExit(f"task '{cfg.task}' is not implemented yet (available: student)")
+        raise TrainingError(f"task '{cfg.task}' is not implemented yet (available: student)")
     env_cfg = student_env_cfg(cfg.ppo.num_envs, task)
     if cfg.ablation:
         from handoff_training.ablations import apply_to_student_env, resolve
@@ -90,7 +91,7 @@ def _check_critic_input(state: dict, critic, ckpt) -> None:
     own = critic.state_dict()
     if any(k in own and v.shape != own[k].shape for k, v in state.items()):
         have, want = state["normalizer.mean"].numel(), own["normalizer.mean"].numel()
-        raise SystemExit(f"{ckpt}: its critic takes a {have}-D observation, this env's critic gives {want}-D "
+        raise TrainingError(f"{ckpt}: its critic takes a {have}-D observation, this env's critic gives {want}-D "
                          "(the layout changed since, e.g. the dr_params block): start a new run folder")
 
 
@@ -143,7 +144,7 @@ class Trainer:
                                                     base.num_envs,
                                                     scale.cpu(), offset.cpu(), JOINT_NAMES, device)
             else:
-                raise SystemExit(f"teacher '{tc.name}' has no checkpoint yet: train it first")
+                raise TrainingError(f"teacher '{tc.name}' has no checkpoint yet: train it first")
         self.iteration = 0
         if resume:
             self._resume()
@@ -164,11 +165,13 @@ class Trainer:
         return path
 
     def _resume(self) -> None:
-        from handoff_training.export import find_checkpoint
+        from handoff_training.export import ExportError, find_checkpoint
         try:
             ckpt = find_checkpoint(self.out)
-        except Exception:
-            return
+        except ExportError as exc:
+            # Starting over here would silently discard the run the user asked to continue.
+            raise TrainingError(f"--resume: {self.out} holds no model_*.pt to continue from "
+                                "(run without --resume to start a fresh run)") from exc
         self.load(ckpt)
 
     def load(self, ckpt) -> None:
