@@ -11,6 +11,7 @@ import numpy as np
 import torch
 import yaml
 
+from handoff_tools.config_fields import load_yaml
 from handoff_tools.errors import HandoffError
 from handoff_training.models.student import ActorMean, StudentActor, StudentCfg
 
@@ -49,7 +50,7 @@ def load_actor(checkpoint: str | Path) -> tuple[StudentActor, dict]:
 
 
 def student_contract(name: str = "handoff-student", template: Path = TEMPLATE) -> dict:
-    contract = copy.deepcopy(yaml.safe_load(template.read_text()))
+    contract = copy.deepcopy(load_yaml(template))
     contract["name"] = name
     contract["onnx"]["file"] = None    # the contract travels inside the ONNX: it describes that file
     return contract

@@ -187,8 +187,8 @@ class Episode:
         self.act = np.array(act)
         self.motor_order_actuators = bool(np.array_equal(self.act, np.arange(self.n)) and m.nu == self.n)
         self.effort = np.array([m.actuator_ctrlrange[a, 1] for a in self.act])
-        import yaml
-        ry = yaml.safe_load(Path(cfg.robot_yaml).read_text())
+        from handoff_tools.config_fields import load_yaml
+        ry = load_yaml(cfg.robot_yaml)
         self.damping_kd = np.array([float(j["kd"]) for j in ry["joints"]]) * self.controller_config.damping_kd_scale
         self.pelvis = m.body(self.robot_root_body(ry)).id
         root_joint = m.body_jntadr[self.pelvis]

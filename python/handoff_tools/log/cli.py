@@ -28,9 +28,9 @@ def _inputs(args):
         raise FileNotFoundError(f"log not found: {args.log}")
     rate = 500.0
     try:
-        import yaml
+        from handoff_tools.config_fields import load_yaml
 
-        cfg = yaml.safe_load(Path(args.runtime_config).read_text()) or {}
+        cfg = load_yaml(args.runtime_config) or {}
         rate = float((cfg.get("controller") or {}).get("tracker_rate_hz", rate))
     except OSError:
         pass

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from handoff_tools import REPO_ROOT
+from handoff_tools.config_fields import load_yaml
 
 ROBOT_YAML = REPO_ROOT / "config" / "robots" / "g1_29dof.yaml"
 FOOT_BODIES = ("left_ankle_roll_link", "right_ankle_roll_link")
@@ -81,13 +82,12 @@ class FrameKin:
 class G1Kinematics:
     def __init__(self, mjcf: Path | None = None, robot_yaml: Path = ROBOT_YAML):
         import pinocchio as pin
-        import yaml
 
         self.pin = pin
         self.mjcf = Path(mjcf or g1_mjcf_path())
         self.model = pin.buildModelFromMJCF(str(self.mjcf))  # the MJCF has its own freejoint
         self.data = self.model.createData()
-        robot = yaml.safe_load(Path(robot_yaml).read_text())
+        robot = load_yaml(robot_yaml)
         self.joint_names = [j["name"] for j in robot["joints"]]
         self.pos_limits = np.array([j["pos_limit"] for j in robot["joints"]], dtype=float)
         self.default_pose = np.array([j["default_pos"] for j in robot["joints"]], dtype=float)

@@ -23,6 +23,8 @@ from urllib.parse import urlparse
 
 import yaml
 
+from handoff_tools.config_fields import load_yaml
+from handoff_tools.errors import ConfigError
 from handoff_tools.planner.errors import PlannerConfigError
 
 ENV_BASE_URL = "HANDOFF_LLM_BASE_URL"
@@ -70,9 +72,11 @@ def load_llm_config(path: str | Path | None = None, env: Mapping[str, str] | Non
     where = str(path) if path else "environment"
     if path is not None:
         try:
-            data = yaml.safe_load(Path(path).read_text()) or {}
+            data = load_yaml(path) or {}
         except (OSError, yaml.YAMLError) as exc:
             raise PlannerConfigError(f"{path}: {exc}") from None
+        except ConfigError as exc:      # duplicate key, not a regular file: names the file itself
+            raise PlannerConfigError(str(exc)) from None
         node = data.get("llm") if isinstance(data, dict) else None
         if not isinstance(node, dict):
             raise PlannerConfigError(f"{path}: expected a mapping with an `llm:` block")

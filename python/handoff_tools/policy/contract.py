@@ -20,6 +20,7 @@ from typing import Any
 
 import yaml
 
+from handoff_tools.config_fields import check_regular_file, loads_yaml, read_config_text
 from handoff_tools.robot.config import ConfigError, RobotConfig
 
 COMMAND_DIM = 10
@@ -475,7 +476,7 @@ def parse_contract(data: Any, source_path: str, onnx_path_override: str | None =
 
 def parse_contract_yaml(yaml_text: str, source_path: str, onnx_path_override: str | None = None) -> PolicyContract:
     try:
-        data = yaml.safe_load(yaml_text)
+        data = loads_yaml(yaml_text, source_path)
     except yaml.YAMLError as exc:
         raise ContractError(f"{source_path}: contract is not valid YAML: {exc}") from exc
     return parse_contract(data, source_path, onnx_path_override)
@@ -489,8 +490,9 @@ def sidecar_candidates(onnx_path: Path) -> list[Path]:
 def load_contract(path: str | Path) -> PolicyContract:
     """Load a contract from a sidecar .yaml or an .onnx (metadata, else a sidecar beside it)."""
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise ContractError(f"{path}: contract or ONNX file not found")
+    check_regular_file(path)
     if path.suffix.lower() == ".onnx":
         import onnx
 
@@ -505,8 +507,8 @@ def load_contract(path: str | Path) -> PolicyContract:
             return parse_contract_yaml(metadata[METADATA_KEY], f"{path} (metadata '{METADATA_KEY}')", onnx_abs)
         for sidecar in sidecar_candidates(path):
             if sidecar.is_file():
-                return parse_contract_yaml(sidecar.read_text(), str(sidecar), onnx_abs)
+                return parse_contract_yaml(read_config_text(sidecar), str(sidecar), onnx_abs)
         raise ContractError(
             f"{path}: no '{METADATA_KEY}' metadata and no sidecar contract "
             f"({' or '.join(str(s) for s in sidecar_candidates(path))})")
-    return parse_contract_yaml(path.read_text(), str(path))
+    return parse_contract_yaml(read_config_text(path), str(path))

@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from handoff_tools import CONFIG_DIR
+from handoff_tools.config_fields import check_regular_file
 from handoff_tools.policy.contract import ContractError
 
 POLICY_DIR = CONFIG_DIR / "policies"
@@ -38,5 +39,7 @@ def resolve_policy(name_or_path: str | Path) -> Path:
     path = Path(text)
     if path.is_file():
         return path
+    if path.exists():
+        check_regular_file(path)          # a FIFO or directory: says which, instead of "no such file"
     raise ContractError(
         f"policy '{text}': not a registered name ({', '.join(registered_names())}) and no such file")

@@ -14,6 +14,7 @@ from pathlib import Path
 import yaml
 
 from handoff_tools import CONFIG_DIR
+from handoff_tools.config_fields import load_yaml
 
 STUDENT_TEMPLATE = CONFIG_DIR / "policies" / "handoff_student.template.yaml"
 FRAME_DIM = 107
@@ -69,7 +70,7 @@ def export_student_shaped(path: Path, seed: int = 0) -> Path:
 
     torch.manual_seed(seed)
     module = build_module()
-    contract = yaml.safe_load(STUDENT_TEMPLATE.read_text())
+    contract = load_yaml(STUDENT_TEMPLATE)
     contract["name"] = "student-shaped-random"
     contract["onnx"]["file"] = None
     path = Path(path)

@@ -13,6 +13,7 @@ from typing import Any
 
 import yaml
 
+from handoff_tools.config_fields import load_yaml
 from handoff_tools.errors import ConfigError  # re-exported: callers import it from here
 
 
@@ -164,10 +165,10 @@ def parse_robot(data: Any, source_path: str = "<robot yaml>") -> RobotConfig:
 def load_robot(path: str | Path) -> RobotConfig:
     """Load and check config/robots/<robot>.yaml; raises ConfigError naming the field."""
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise ConfigError(f"{path}: robot config not found")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = load_yaml(path)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
     return parse_robot(data, str(path))

@@ -16,6 +16,7 @@ from pathlib import Path
 import yaml
 
 from handoff_tools import CONFIG_DIR
+from handoff_tools.config_fields import load_yaml
 
 ROBOT_YAML = CONFIG_DIR / "robots" / "g1_29dof.yaml"
 
@@ -141,7 +142,7 @@ def main(argv=None) -> int:
         write()
         print(f"wrote {ROBOT_YAML}")
     if args.check or not args.write:
-        on_disk = yaml.safe_load(ROBOT_YAML.read_text())
+        on_disk = load_yaml(ROBOT_YAML)
         derived = derive()
         if not _close(on_disk, derived):
             print(f"{ROBOT_YAML} differs from mjlab's G1; rerun with --write", file=sys.stderr)

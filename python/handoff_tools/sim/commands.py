@@ -18,7 +18,8 @@ from typing import Protocol, Sequence
 
 import yaml
 
-from handoff_tools.errors import HandoffError
+from handoff_tools.config_fields import load_yaml
+from handoff_tools.errors import ConfigError, HandoffError
 
 COMMAND_DIM = 10
 VELOCITY_DIM = 3
@@ -125,12 +126,14 @@ def parse_schedule(data, hold: Sequence[float], where: str) -> Schedule:
 
 def load_schedule(path: str | Path, hold: Sequence[float]) -> Schedule:
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise CommandError(f"--schedule: file not found: {path}")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = load_yaml(path)
     except yaml.YAMLError as exc:
         raise CommandError(f"--schedule {path}: not valid YAML: {exc}") from exc
+    except ConfigError as exc:         # duplicate key, not a regular file: the message names the file
+        raise CommandError(f"--schedule: {exc}") from exc
     return parse_schedule(data, hold, str(path))
 
 

@@ -33,9 +33,9 @@ class Topics:
 
     @classmethod
     def from_runtime_config(cls, path: str | Path) -> "Topics":
-        import yaml
+        from handoff_tools.config_fields import load_yaml
 
-        topics = (yaml.safe_load(Path(path).read_text()) or {}).get("topics") or {}
+        topics = (load_yaml(path) or {}).get("topics") or {}
         return cls(**{k: str(v) for k, v in topics.items() if k in cls.__dataclass_fields__})
 
 

@@ -17,7 +17,7 @@ import argparse
 import sys
 from pathlib import Path
 
-import yaml
+from handoff_tools.config_fields import load_yaml
 
 # Sensor names the bridge looks up (runtime/sim_bridge/mujoco_sim.cpp).
 IMU_QUAT_SENSOR = "handoff_imu_quat"
@@ -27,7 +27,7 @@ STAND_KEYFRAME = "stand"
 
 
 def _load_robot(robot_yaml_path: Path) -> dict:
-    robot = yaml.safe_load(Path(robot_yaml_path).read_text())
+    robot = load_yaml(robot_yaml_path)
     for key in ("joints", "root", "sites"):
         if key not in robot:
             raise ValueError(f"{robot_yaml_path}: missing `{key}`")

@@ -28,7 +28,8 @@ from pathlib import Path
 from typing import NamedTuple
 
 import torch
-import yaml
+
+from handoff_tools.config_fields import load_yaml
 
 REPO_ROOT = Path(__file__).resolve().parents[3]
 ROBOT_YAML = REPO_ROOT / "config" / "robots" / "g1_29dof.yaml"
@@ -49,7 +50,7 @@ class Payload(NamedTuple):
 
 def payload_masses() -> tuple[Payload, ...]:
     """The payloads of the robot YAML (Jetson Thor compute stack + Dex1-1 grippers)."""
-    data = yaml.safe_load(ROBOT_YAML.read_text()).get("payload") or {}
+    data = load_yaml(ROBOT_YAML).get("payload") or {}
     if not data.get("enabled", False):
         return ()
     return tuple(Payload(m["name"], m["body"], float(m["mass"]),

@@ -30,7 +30,6 @@ import math
 from dataclasses import dataclass, field, replace
 
 import torch
-import yaml
 
 from mjlab.envs import ManagerBasedRlEnvCfg
 from mjlab.envs import mdp as envs_mdp
@@ -41,13 +40,14 @@ from mjlab.managers.termination_manager import TerminationTermCfg
 from mjlab.tasks.velocity import mdp as vel_mdp
 from mjlab.utils.lab_api.math import quat_apply_inverse
 
+from handoff_tools.config_fields import load_yaml
 from handoff_training.export import TEMPLATE
 from handoff_training.tasks.delayed_fall import (DelayedFall, DelayedFallActionCfg, FallenResetCfg,
                                                  delay_fraction, mask_rewards_during_delay)
 from handoff_training.tasks import wbc_env as W
 from handoff_training.tasks.randomization import DomainRandCfg, apply_domain_randomization, dr_params
 
-_CONTRACT = yaml.safe_load(TEMPLATE.read_text())
+_CONTRACT = load_yaml(TEMPLATE)
 JOINT_NAMES: tuple[str, ...] = tuple(_CONTRACT["joint_names"])
 COMMAND_HOLD: tuple[float, ...] = tuple(_CONTRACT["command"]["hold"])
 WRIST_BODIES = ("left_wrist_yaw_link", "right_wrist_yaw_link")
