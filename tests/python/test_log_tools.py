@@ -1,6 +1,9 @@
 """`handoff log summary|plot` on a synthetic LCM log with known drops, faults and timings."""
 
 import json
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -16,7 +19,8 @@ DROPPED_TELEMETRY_TICKS = {250, 251}               # likewise
 TICK_US = 10.0
 
 
-def _write_log(path):
+def _write_log(path, extra_events=()):
+    """`extra_events`: (tick, from, to, reason) safety events besides the three transitions."""
     import lcm
 
     from handoff_tools.lcm_types import handoff_lcm
@@ -51,6 +55,8 @@ def _write_log(path):
             m.num_obs, m.observation = 0, []
             m.tick_us = 1000.0 if tick == 300 else TICK_US
             m.overruns = 1 if tick >= 300 else 0
+            m.commands_rejected = tick // 100          # running totals: largest 5, 3
+            m.commands_clamped = 3 if tick >= 200 else 0
             log.write_event(wall + 160, "HANDOFF_TELEMETRY", m.encode())
         if tick in (0, 50, 500):
             e = t.safety_event_t()
@@ -59,6 +65,11 @@ def _write_log(path):
                                                 50: ("STAND_UP", "POLICY", "stand-up complete"),
                                                 500: ("POLICY", "DAMP", "orientation: tilt 1.2 rad")}[tick]
             log.write_event(wall + 170, "HANDOFF_SAFETY_EVENT", e.encode())
+        for ev_tick, from_mode, to_mode, reason in extra_events:
+            if ev_tick == tick:
+                e = t.safety_event_t()
+                e.utime, e.tick, e.from_mode, e.to_mode, e.reason = utime, tick, from_mode, to_mode, reason
+                log.write_event(wall + 180, "HANDOFF_SAFETY_EVENT", e.encode())
     log.close()
 
 
@@ -86,6 +97,7 @@ def test_summary_finds_drops_latency_and_faults(log_file):
     assert [f["reason"] for f in s["faults"]] == ["orientation: tilt 1.2 rad"]
     assert s["motion"]["policy_started"] and not s["motion"]["fell"]
     assert s["messages"]["HANDOFF_ROBOT_STATE"] == TICKS - len(DROPPED_STATE_TICKS)
+    assert s["commands"]["rejected"] == 5 and s["commands"]["clamped"] == 3
 
 
 def test_cli_summary_and_plot(log_file, tmp_path, capsys):
@@ -97,6 +109,7 @@ def test_cli_summary_and_plot(log_file, tmp_path, capsys):
     assert main(["log", "summary", str(log_file)]) == 0
     text = capsys.readouterr().out
     assert "4 missing" in text and "orientation: tilt 1.2 rad" in text
+    assert "commands       rejected 5, clamped 3" in text
     out = tmp_path / "plot.png"
     assert main(["log", "plot", str(log_file), "--out", str(out)]) == 0
     assert out.stat().st_size > 1000 and (tmp_path / "plot_timing.png").stat().st_size > 1000
@@ -116,3 +129,62 @@ def test_summary_reuses_report_decoding():
     assert "from handoff_tools.sim.report import" in source
     assert "robot_state_t.decode(event.data).tick" in source and "base_lin_vel" not in source
     assert (REPO_ROOT / "python" / "handoff_tools" / "log" / "cli.py").is_file()
+
+
+@pytest.mark.parametrize("content, message", [
+    (bytes(range(256)) * 20, "not an LCM log"),
+    (b"", "empty file, not an LCM log"),
+])
+def test_summary_and_plot_refuse_a_file_that_is_not_a_log(tmp_path, capsys, content, message):
+    from handoff_tools.cli import main
+
+    path = tmp_path / "x.lcmlog"
+    path.write_bytes(content)
+    assert main(["log", "summary", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}: {message}" in err and "faults" not in err
+    assert main(["log", "plot", str(path), "--out", str(tmp_path / "p.png")]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_summary_counts_safety_event_reasons_including_events_without_a_transition(tmp_path, capsys):
+    from handoff_tools.cli import main
+
+    path = tmp_path / "refusals.lcmlog"
+    refused = "refused: reset: not allowed from this source"
+    _write_log(path, [(60, "POLICY", "POLICY", refused), (70, "POLICY", "POLICY", refused),
+                      (80, "POLICY", "POLICY", "command: another planner source")])
+    assert main(["log", "summary", str(path), "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["safety_event_reasons"] == {refused: 2, "operator start": 1, "stand-up complete": 1,
+                                         "command: another planner source": 1, "orientation: tilt 1.2 rad": 1}
+    assert [f["reason"] for f in s["faults"]] == ["orientation: tilt 1.2 rad"]
+    assert main(["log", "summary", str(path)]) == 0
+    text = capsys.readouterr().out
+    assert f"        2  {refused}" in text and "        1  command: another planner source" in text
+    transitions = text.split("  transitions\n")[1]
+    assert refused not in transitions and "POLICY -> DAMP" in transitions
+
+
+def test_summary_into_a_closed_pipe_ends_quietly(log_file):
+    env = dict(os.environ, PYTHONPATH=str(REPO_ROOT / "python"))
+    proc = subprocess.Popen([sys.executable, "-m", "handoff_tools.cli", "log", "summary", str(log_file), "--json"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=REPO_ROOT, env=env)
+    proc.stdout.close()          # the reader is gone before anything is written (`| head -0`)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    assert b"BrokenPipe" not in err and b"Traceback" not in err
+
+
+def test_summary_names_a_message_it_cannot_decode(tmp_path, capsys):
+    """A log from another message version fails on the first such event, naming its channel."""
+    import lcm
+
+    from handoff_tools.cli import main
+
+    path = tmp_path / "old.lcmlog"
+    log = lcm.EventLog(str(path), "w", overwrite=True)
+    log.write_event(1, "HANDOFF_TELEMETRY", b"\x00" * 16)
+    log.close()
+    assert main(["log", "summary", str(path)]) == 2
+    assert f"{path}: cannot decode a HANDOFF_TELEMETRY message" in capsys.readouterr().err

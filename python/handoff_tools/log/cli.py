@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -46,7 +47,19 @@ def cmd_summary(args: argparse.Namespace) -> int:
     except (OSError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print(json.dumps(summary, indent=1) if args.json else format_summary(summary))
+    return _print_to_pipe(json.dumps(summary, indent=1) if args.json else format_summary(summary))
+
+
+def _print_to_pipe(text: str) -> int:
+    """Print `text`; a reader that stops early (`| head`) ends the command quietly."""
+    try:
+        print(text)
+        sys.stdout.flush()       # here, not at exit, so a closed pipe is caught below
+    except BrokenPipeError:
+        # Python flushes stdout again at exit and would report the same broken pipe there.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
     return 0
 
 

@@ -6,7 +6,12 @@ Sources, per message on the runtime's topics (names from the runtime YAML):
   robot_state_t     the robot link's tick sequence (sim bridge over LCM; `handoff sim
                     --transport dds` mirrors it on LCM for the log)
   joint_command_t   the runtime's answer to a state tick (LCM robot link only)
-  safety_event_t    every transition with its reason (faults: into DAMP)
+  safety_event_t    every transition with its reason (faults: into DAMP), and events without
+                    a transition (from == to: refusals and the like), counted by reason
+
+The telemetry's running totals of refused input (commands rejected or clamped, and whatever
+other `commands_*` / `*_refused` / `*_rejected` counters the message carries) are reported
+as their largest value in the log.
 
 Dropped messages show as tick gaps: a robot_state_t tick advancing by more than one
 (states lost between bridge and logger), and telemetry utime gaps over 1.5 tracker
@@ -15,16 +20,42 @@ periods (runtime ticks whose telemetry the logger never received, or a loop stal
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from handoff_tools.errors import HandoffError
 from handoff_tools.lcm_types import handoff_lcm
 from handoff_tools.sim.report import Topics, build_report, plot_velocity, read_log
 
 DAMP_MODE_NAME = "DAMP"
 GAP_FACTOR = 1.5
+LCM_SYNC_WORD = b"\xed\xa1\xda\x01"     # every event of an LCM log starts with it (big-endian)
+TEXT_REASONS = 20                          # reason groups the text summary lists
+TEXT_TRANSITIONS = 50                      # transitions the text summary lists one by one
+
+
+class LogError(HandoffError, ValueError):
+    """A file that is not an LCM log; the message names it."""
+
+
+def check_lcm_log(path: str | Path) -> None:
+    """Raise LogError unless `path` starts with an LCM event (the reader would read any bytes
+    as an empty log and report nothing wrong)."""
+    with open(path, "rb") as f:
+        head = f.read(len(LCM_SYNC_WORD))
+    if not head:
+        raise LogError(f"{path}: empty file, not an LCM log")
+    if head != LCM_SYNC_WORD:
+        raise LogError(f"{path}: not an LCM log (it does not start with the LCM event sync word)")
+
+
+def _counter_names() -> list[str]:
+    """The telemetry's running totals of refused input, as many as this build's message has."""
+    return [n for n in handoff_lcm().tick_telemetry_t.__slots__
+            if n.startswith("commands_") or n.endswith(("_refused", "_rejected"))]
 
 
 @dataclass
@@ -35,37 +66,52 @@ class LogTiming:
     command_log_us: dict[int, int] = field(default_factory=dict)    # answered tick -> logger timestamp (first)
     telemetry_utime: list[int] = field(default_factory=list)
     telemetry_tick_us: list[float] = field(default_factory=list)
+    counters: dict[str, int] = field(default_factory=dict)          # running totals: largest seen
     first_log_us: int | None = None
     last_log_us: int | None = None
 
 
 def read_timing(path: str | Path, topics: Topics = Topics()) -> LogTiming:
-    """One pass over the log for sequence numbers and timestamps (no physics)."""
+    """One pass over the log for sequence numbers, timestamps and counters (no physics)."""
     import lcm
 
+    check_lcm_log(path)
     types = handoff_lcm()
+    counter_names = _counter_names()
     timing = LogTiming()
     log = lcm.EventLog(str(path), "r")
     try:
         for event in log:
-            timing.channels[event.channel] = timing.channels.get(event.channel, 0) + 1
-            if timing.first_log_us is None:
-                timing.first_log_us = event.timestamp
-            timing.last_log_us = event.timestamp
-            if event.channel == topics.robot_state:
-                tick = int(types.robot_state_t.decode(event.data).tick)
-                timing.state_ticks.append(tick)
-                timing.state_log_us.setdefault(tick, event.timestamp)
-            elif event.channel == topics.joint_command:
-                tick = int(types.joint_command_t.decode(event.data).tick)
-                timing.command_log_us.setdefault(tick, event.timestamp)
-            elif event.channel == topics.telemetry:
-                msg = types.tick_telemetry_t.decode(event.data)
-                timing.telemetry_utime.append(int(msg.utime))
-                timing.telemetry_tick_us.append(float(msg.tick_us))
+            try:
+                _account(timing, event, types, topics, counter_names)
+            except ValueError as exc:      # the message type's fingerprint or length does not match
+                raise LogError(f"{path}: cannot decode a {event.channel} message ({exc}): recorded with "
+                               "another version of runtime/messages/handoff_lcm.lcm?") from exc
     finally:
         log.close()
     return timing
+
+
+def _account(timing: LogTiming, event, types, topics: Topics, counter_names: list[str]) -> None:
+    timing.channels[event.channel] = timing.channels.get(event.channel, 0) + 1
+    if timing.first_log_us is None:
+        timing.first_log_us = event.timestamp
+    timing.last_log_us = event.timestamp
+    if event.channel == topics.robot_state:
+        tick = int(types.robot_state_t.decode(event.data).tick)
+        timing.state_ticks.append(tick)
+        timing.state_log_us.setdefault(tick, event.timestamp)
+    elif event.channel == topics.joint_command:
+        tick = int(types.joint_command_t.decode(event.data).tick)
+        timing.command_log_us.setdefault(tick, event.timestamp)
+    elif event.channel == topics.telemetry:
+        msg = types.tick_telemetry_t.decode(event.data)
+        timing.telemetry_utime.append(int(msg.utime))
+        timing.telemetry_tick_us.append(float(msg.tick_us))
+        for name in counter_names:
+            value = int(getattr(msg, name))
+            if value > timing.counters.get(name, -1):
+                timing.counters[name] = value
 
 
 def _pcts(values) -> dict:
@@ -85,8 +131,8 @@ def _tick_gaps(ticks: list[int]) -> dict:
 
 
 def summarize_log(path: str | Path, topics: Topics = Topics(), tracker_rate_hz: float = 500.0) -> dict:
+    timing = read_timing(path, topics)         # first: it refuses a file that is not a log
     physics = read_log(path, topics)           # sim/report.py's decoding
-    timing = read_timing(path, topics)
     period_us = 1e6 / tracker_rate_hz
 
     utime = np.asarray(timing.telemetry_utime, np.int64)
@@ -112,7 +158,13 @@ def summarize_log(path: str | Path, topics: Topics = Topics(), tracker_rate_hz: 
                       "gaps_over_1.5_periods": int(telemetry_gaps.size),
                       "missing_ticks_estimate": int(np.sum(np.round(telemetry_gaps / period_us) - 1))
                       if telemetry_gaps.size else 0},
+        # Running totals from the telemetry (0 when the log has no telemetry).
+        "commands": {name.removeprefix("commands_"): timing.counters.get(name, 0)
+                     for name in _counter_names() if name.startswith("commands_")},
+        "counters": {name: timing.counters.get(name, 0)
+                     for name in _counter_names() if not name.startswith("commands_")},
         "safety_events": physics.safety_events,
+        "safety_event_reasons": dict(Counter(e["reason"] for e in physics.safety_events).most_common()),
         "faults": faults,
     }
     if physics.states:
@@ -131,6 +183,7 @@ def plot_log(path: str | Path, out: str | Path, topics: Topics = Topics()) -> li
 
     out = Path(out)
     written: list[Path] = []
+    check_lcm_log(path)
     physics = read_log(path, topics)
     if physics.states:
         plot_velocity(build_report(physics), out)
@@ -172,10 +225,23 @@ def format_summary(s: dict) -> str:
         f"{g['repeated_or_reordered']} repeated/reordered",
         f"telemetry      {s['telemetry']['ticks']} ticks, {s['telemetry']['gaps_over_1.5_periods']} gaps "
         f"(~{s['telemetry']['missing_ticks_estimate']} ticks missing); period us {p(s['telemetry']['period_us'])}",
-        f"safety events  {len(s['safety_events'])}, faults (into DAMP) {len(s['faults'])}",
+        "commands       " + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in s["commands"].items()),
     ]
-    for e in s["safety_events"]:
-        lines.append(f"  t={e['t']:.3f}  {e['from']} -> {e['to']}  ({e['reason']})")
+    if s["counters"]:
+        lines.append("counters       " + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in s["counters"].items()))
+    lines.append(f"safety events  {len(s['safety_events'])}, faults (into DAMP) {len(s['faults'])}")
+    reasons = list(s["safety_event_reasons"].items())
+    if reasons:
+        lines.append("  by reason")
+        lines += [f"  {n:>7}  {reason}" for reason, n in reasons[:TEXT_REASONS]]
+        if len(reasons) > TEXT_REASONS:
+            lines.append(f"  ... {len(reasons) - TEXT_REASONS} more reasons (--json lists them all)")
+    transitions = [e for e in s["safety_events"] if e["from"] != e["to"]]
+    if transitions:
+        lines.append("  transitions")
+        lines += [f"  t={e['t']:.3f}  {e['from']} -> {e['to']}  ({e['reason']})" for e in transitions[:TEXT_TRANSITIONS]]
+        if len(transitions) > TEXT_TRANSITIONS:
+            lines.append(f"  ... {len(transitions) - TEXT_TRANSITIONS} more transitions (--json lists them all)")
     if "motion" in s:
         m = s["motion"]
         v = m["mean_velocity_body"]
