@@ -1,8 +1,5 @@
 """HANDOFF tooling: training, export, evaluation, motion data and the sim front end."""
 
-from pathlib import Path
-
-REPO_ROOT = Path(__file__).resolve().parents[2]
-CONFIG_DIR = REPO_ROOT / "config"
+from handoff_tools.paths import CONFIG_DIR, REPO_ROOT
 
 __all__ = ["REPO_ROOT", "CONFIG_DIR"]

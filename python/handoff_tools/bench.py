@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from handoff_tools import CONFIG_DIR
+from handoff_tools.paths import ROBOT_YAML
 
 # The runtime's latency and allocation targets (docs/benchmarks.md).
 TARGET_OVERHEAD_P99_US = 5.0
@@ -188,7 +188,7 @@ def main(argv=None) -> int:
     sub = parser.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run", help="time the pure-Python policy loop")
     r.add_argument("--policy", required=True)
-    r.add_argument("--robot", default=str(CONFIG_DIR / "robots" / "g1_29dof.yaml"))
+    r.add_argument("--robot", default=str(ROBOT_YAML))
     r.add_argument("--iterations", type=int, default=5000)
     r.add_argument("--cpu", type=int, default=(os.cpu_count() or 1) - 1, help="pin to this CPU; -1 = no pinning")
     r.add_argument("--json", required=True)

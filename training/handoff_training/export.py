@@ -13,11 +13,10 @@ import yaml
 
 from handoff_tools.config_fields import load_yaml
 from handoff_tools.errors import HandoffError
+from handoff_tools.paths import ROBOT_YAML, STUDENT_TEMPLATE
 from handoff_training.models.student import ActorMean, StudentActor, StudentCfg
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-TEMPLATE = REPO_ROOT / "config" / "policies" / "handoff_student.template.yaml"
-ROBOT_YAML = REPO_ROOT / "config" / "robots" / "g1_29dof.yaml"
+TEMPLATE = STUDENT_TEMPLATE
 PARITY_TOL = 1e-5
 METADATA_KEY = "handoff_contract"
 

@@ -35,13 +35,14 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from handoff_tools import REPO_ROOT
 from handoff_tools.errors import HandoffError
+from handoff_tools.geometry import quat_to_matrix, yaw_from_matrix
+from handoff_tools.paths import BUILD_DIR, ROBOT_YAML, SIM_RUNTIME_YAML
 
-DEFAULT_ROBOT_YAML = REPO_ROOT / "config" / "robots" / "g1_29dof.yaml"
-DEFAULT_RUNTIME_YAML = REPO_ROOT / "config" / "runtime" / "sim.yaml"
-DEFAULT_SCENE_XML = REPO_ROOT / "build" / "scene" / "g1_scene.xml"
-EVAL_SCENE_XML = REPO_ROOT / "build" / "eval" / "g1_scene.xml"
+DEFAULT_ROBOT_YAML = ROBOT_YAML
+DEFAULT_RUNTIME_YAML = SIM_RUNTIME_YAML
+DEFAULT_SCENE_XML = BUILD_DIR / "scene" / "g1_scene.xml"
+EVAL_SCENE_XML = BUILD_DIR / "eval" / "g1_scene.xml"
 
 # The bridge's defaults (runtime/sim_bridge/mujoco_sim.hpp).
 BAND_STIFFNESS = 10000.0
@@ -95,16 +96,6 @@ class Trace:
     def window(self, t0: float, t1: float) -> np.ndarray:
         """Boolean mask of samples with t0 <= t < t1."""
         return (self.t >= t0 - 1e-9) & (self.t < t1 - 1e-9)
-
-
-def quat_to_mat(q: np.ndarray) -> np.ndarray:
-    """(N, 4) wxyz -> (N, 3, 3)."""
-    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], axis=1)
 
 
 @dataclass
@@ -459,9 +450,9 @@ def trace_from_buffer(t: np.ndarray, buf: np.ndarray, modes: np.ndarray, fall_he
     """Columns: 0:3 pelvis pos, 3:7 quat wxyz, 7:10 linear velocity (world), 10:13 angular
     velocity (local, MuJoCo free joint), 13:16 / 16:19 wrist origins (world)."""
     pos, quat = buf[:, 0:3], buf[:, 3:7]
-    R = quat_to_mat(quat)
+    R = quat_to_matrix(quat, normalize=False)      # the physics' own unit quaternions
     w_world = np.einsum("nij,nj->ni", R, buf[:, 10:13])
-    yaw = np.arctan2(R[:, 1, 0], R[:, 0, 0])
+    yaw = yaw_from_matrix(R)
     from handoff_tools.eval.metrics import yaw_frame_twist
     twist = yaw_frame_twist(buf[:, 7:10], yaw, w_world[:, 2])
     RT = np.transpose(R, (0, 2, 1))

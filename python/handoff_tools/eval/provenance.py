@@ -13,7 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from handoff_tools import REPO_ROOT
+from handoff_tools.paths import REPO_ROOT
 
 UNKNOWN = "unknown"
 

@@ -37,35 +37,13 @@ from pathlib import Path
 
 import numpy as np
 
+from handoff_tools.geometry import quat_mul, quat_to_matrix, yaw_quat
 from handoff_tools.motion.clip import (
     NUM_JOINTS, Clip, ClipError, from_root_and_joints, load_npz, save_npz, validate,
 )
 
 FORMATS = ("mjlab", "holosoma", "lafan_csv", "bones_csv", "gmr_pkl")
 DEFAULT_FPS = {"lafan_csv": 30.0, "bones_csv": 120.0}
-
-
-# --- small quaternion helpers (wxyz unless named otherwise) -----------------------------------
-def quat_to_matrix(q):
-    q = np.asarray(q, dtype=float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = (q[..., i] for i in range(4))
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
-
-
-def yaw_quat(yaw):
-    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
-
-
-def quat_mul(a, b):
-    aw, ax, ay, az = (a[..., i] for i in range(4))
-    bw, bx, by, bz = (b[..., i] for i in range(4))
-    return np.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], -1)
 
 
 def _kin():

@@ -19,10 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from handoff_tools import REPO_ROOT
 from handoff_tools.config_fields import load_yaml
+from handoff_tools.paths import ROBOT_YAML
 
-ROBOT_YAML = REPO_ROOT / "config" / "robots" / "g1_29dof.yaml"
 FOOT_BODIES = ("left_ankle_roll_link", "right_ankle_roll_link")
 # Appendix C.1's 7-D correction subspace, motor-order joint names.
 SUBSPACE_JOINTS = (

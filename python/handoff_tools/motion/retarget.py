@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from handoff_tools.geometry import quat_to_matrix
 from handoff_tools.motion.clip import Clip, from_root_and_joints
 from handoff_tools.motion.kinematics import G1Kinematics, default_kinematics
 
@@ -71,13 +72,6 @@ def humanoid_offsets(urdf: Path | None = None) -> dict:
     return out
 
 
-def _qmat(q):
-    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-
-
 def _rz(a):
     c, s = np.cos(a), np.sin(a)
     return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
@@ -102,9 +96,9 @@ def humanoid_fk(frame, offsets) -> dict:
             rot[j] = _rz(frame[i])
             i += 1
         else:
-            rot[j] = _qmat(frame[i:i + 4])
+            rot[j] = quat_to_matrix(frame[i:i + 4])
             i += 4
-    world = {"root": (frame[1:4].copy(), _qmat(frame[4:8]))}
+    world = {"root": (frame[1:4].copy(), quat_to_matrix(frame[4:8]))}
     for j in PARENT:  # parents come before children in PARENT's order
         p, R = world[PARENT[j]]
         world[j] = (p + R @ offsets[j], R @ rot.get(j, np.eye(3)))

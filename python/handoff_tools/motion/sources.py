@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from handoff_tools import REPO_ROOT
 from handoff_tools.motion.clip import Clip, ClipError
+from handoff_tools.paths import CONFIG_DIR
 
-MANIFEST = REPO_ROOT / "config" / "motion" / "manifest.yaml"
+MANIFEST = CONFIG_DIR / "motion" / "manifest.yaml"
 
 _HOLOSOMA_DIR = "holosoma/data/motions/g1_29dof/whole_body_tracking"
 _HOLOSOMA = {"box_lift": "sub3_largebox_003_mj.npz", "box_lift_w_obj": "sub3_largebox_003_mj_w_obj.npz",

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from handoff_tools.geometry import pitch_quat
 from handoff_tools.motion.clip import Clip, from_root_and_joints
 from handoff_tools.motion.kinematics import G1Kinematics, default_kinematics
 
@@ -69,10 +70,6 @@ def profile(t, t_down, t_hold, t_up, t_pad):
     a = min_jerk((t - t_pad) / t_down)
     b = min_jerk((t - t_pad - t_down - t_hold) / t_up)
     return a - b
-
-
-def pitch_quat(angle):
-    return np.array([np.cos(angle / 2), 0.0, np.sin(angle / 2), 0.0])
 
 
 class LegIK:

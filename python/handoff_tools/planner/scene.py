@@ -9,11 +9,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from handoff_tools import REPO_ROOT
+from handoff_tools.paths import BUILD_DIR
 from handoff_tools.planner.camera import HeadCameraConfig, add_head_camera
 from handoff_tools.planner.errors import PlannerConfigError
 
-DEFAULT_BASE_SCENE = REPO_ROOT / "build" / "release" / "scene" / "g1_scene.xml"
+DEFAULT_BASE_SCENE = BUILD_DIR / "release" / "scene" / "g1_scene.xml"
 
 
 def load_base_spec(path: str | Path = DEFAULT_BASE_SCENE):

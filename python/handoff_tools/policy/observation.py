@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from handoff_tools import geometry
 from handoff_tools.policy.contract import COMMAND_DIM, ContractError, PolicyContract
 from handoff_tools.robot.config import RobotConfig
 
@@ -49,12 +50,7 @@ def quat_to_matrix(quat_wxyz: np.ndarray) -> np.ndarray:
     norm = np.linalg.norm(q)
     if not np.isfinite(norm) or norm < 1e-9:
         raise ValueError(f"imu_quat_wxyz: not a usable quaternion: {q}")
-    w, x, y, z = q / norm
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    return geometry.quat_to_matrix(q / norm, normalize=False)
 
 
 def projected_gravity(quat_wxyz: np.ndarray) -> np.ndarray:

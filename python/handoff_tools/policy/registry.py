@@ -8,11 +8,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from handoff_tools import CONFIG_DIR
 from handoff_tools.config_fields import check_regular_file
+from handoff_tools.paths import POLICY_DIR
 from handoff_tools.policy.contract import ContractError
-
-POLICY_DIR = CONFIG_DIR / "policies"
 
 # name -> contract file (relative to config/policies/): a YAML contract, or an ONNX file that
 # carries its contract in its metadata (`handoff export`)

@@ -13,10 +13,9 @@ from pathlib import Path
 
 import yaml
 
-from handoff_tools import CONFIG_DIR
 from handoff_tools.config_fields import load_yaml
+from handoff_tools.paths import STUDENT_TEMPLATE
 
-STUDENT_TEMPLATE = CONFIG_DIR / "policies" / "handoff_student.template.yaml"
 FRAME_DIM = 107
 HISTORY = 11
 COMMAND_SLICE = slice(29 + 29 + 3 + 3 + 29, 29 + 29 + 3 + 3 + 29 + 10)  # in each frame

@@ -15,10 +15,9 @@ from pathlib import Path
 
 import yaml
 
-from handoff_tools import CONFIG_DIR
 from handoff_tools.config_fields import load_yaml
+from handoff_tools.paths import ROBOT_YAML
 
-ROBOT_YAML = CONFIG_DIR / "robots" / "g1_29dof.yaml"
 
 # Unitree motor index 0..28 is the MJCF's hinge order; mjlab's actuator order is
 # grouped by motor class, so everything below is matched by joint name.

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from handoff_tools.geometry import quat_conj, quat_mul
 from handoff_tools.robot.config import RobotConfig
 from handoff_tools.sim.report import Topics
 
@@ -23,20 +24,9 @@ def _setup_offscreen_gl() -> None:
     os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 
 
-def _quat_mul(a, b) -> np.ndarray:
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
-
-
-def _quat_conj(q) -> np.ndarray:
-    return np.array([q[0], -q[1], -q[2], -q[3]])
-
-
 def pelvis_quat_from_imu(imu_quat_world, imu_site_quat_in_pelvis) -> np.ndarray:
     """world_q_pelvis = world_q_imu * (pelvis_q_imu)^-1."""
-    q = _quat_mul(np.asarray(imu_quat_world, float), _quat_conj(np.asarray(imu_site_quat_in_pelvis, float)))
+    q = quat_mul(imu_quat_world, quat_conj(imu_site_quat_in_pelvis))
     return q / np.linalg.norm(q)
 
 

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from handoff_tools.geometry import tilt_and_yaw  # re-exported: sim/run.py imports it from here
 from handoff_tools.lcm_types import handoff_lcm
 
 FALL_HEIGHT_M = 0.4
@@ -37,23 +38,6 @@ class Topics:
 
         topics = (load_yaml(path) or {}).get("topics") or {}
         return cls(**{k: str(v) for k, v in topics.items() if k in cls.__dataclass_fields__})
-
-
-def quat_wxyz_to_matrix(q) -> np.ndarray:
-    w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def tilt_and_yaw(quat_wxyz) -> tuple[float, float]:
-    """Angle between the IMU z axis and world up, and the heading (yaw) of its x axis."""
-    r = quat_wxyz_to_matrix(quat_wxyz)
-    tilt = math.acos(max(-1.0, min(1.0, r[2, 2])))
-    yaw = math.atan2(r[1, 0], r[0, 0])
-    return tilt, yaw
 
 
 @dataclass

@@ -24,15 +24,13 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import NamedTuple
 
 import torch
 
 from handoff_tools.config_fields import load_yaml
+from handoff_tools.paths import ROBOT_YAML
 
-REPO_ROOT = Path(__file__).resolve().parents[3]
-ROBOT_YAML = REPO_ROOT / "config" / "robots" / "g1_29dof.yaml"
 HAND_BODIES = ("left_wrist_yaw_link", "right_wrist_yaw_link")
 BASE_BODY = "torso_link"
 FOOT_GEOMS = tuple(f"{side}_foot{i}_collision" for side in ("left", "right") for i in range(1, 8))

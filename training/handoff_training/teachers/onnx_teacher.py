@@ -15,18 +15,17 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import torch
 
-REPO_ROOT = Path(__file__).resolve().parents[3]
+from handoff_tools.paths import POLICY_DIR
 
 
 @dataclass(frozen=True)
 class OnnxTeacherCfg:
     name: str = "loco"
-    contract: str = str(REPO_ROOT / "config" / "policies" / "holosoma_g1_walk.yaml")
+    contract: str = str(POLICY_DIR / "holosoma_g1_walk.yaml")
     std: float = 0.5                         # Gaussian std in student action units
     action_slice: tuple[int, int] = (0, 15)  # student dims this teacher supervises
 
