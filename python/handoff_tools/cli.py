@@ -2,7 +2,7 @@
 
   handoff policy inspect FILE_OR_NAME      show a policy contract and check it against the robot
   handoff sim --policy NAME --duration S --command VX,VY,WZ ...   sim-in-the-loop run
-  handoff demo                             the `make demo` run (out/demo/)
+  handoff demo                             the `make demo` run: pick-place end to end (out/demo/)
   handoff log report FILE.lcmlog [--out report.json]   recompute a run report from a log
   handoff log summary|plot FILE.lcmlog     latency, overruns, drops, faults; velocity/timing plots
   handoff eval velocity|workspace|report|throughput ...   the paper's evaluation protocol
@@ -195,7 +195,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim = sub.add_parser("sim", help="run a policy in the MuJoCo sim loop")
     add_sim_arguments(sim)
 
-    demo = sub.add_parser("demo", help="the make-demo run: walk, turn, stop; writes out/demo/")
+    demo = sub.add_parser("demo", help="the make-demo run: an instruction carried out in the sim "
+                                        "(pick-place over LCM); writes out/demo/")
     add_demo_arguments(demo)
 
     log = sub.add_parser("log", help="LCM logs").add_subparsers(dest="log_command", required=True)

@@ -72,7 +72,7 @@ def test_sim_over_dds_lockstep_walks(tmp_path):
     report = json.loads(report_path.read_text())
     assert report["policy_started"] and not report["fell"], result.stdout
     assert report["mean_velocity_body"][0] > 0.05, result.stdout
-    runtime_log = (REPO_ROOT / "build" / "sim" / "handoff-runtime.stderr").read_text()
+    runtime_log = (tmp_path / "run.handoff-runtime.stderr").read_text()   # beside the log
     assert "lockstep over dds" in runtime_log and "dds: " in runtime_log, runtime_log
     assert "0 dropped, 0 without their command" in runtime_log, runtime_log
     # The log tools read the DDS run's log (states mirrored on LCM by the bridge).

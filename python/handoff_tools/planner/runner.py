@@ -4,7 +4,7 @@ One `PlanRunner` serves both execution modes: `step(obs)` is called every 0.02 s
 time with what the robot link reports (joint angles, base odometry, what each gripper
 holds, and a MuJoCo `MjData` synchronised to the world for the head camera), and returns
 the command to send. In-process (tasks/inprocess.py) the caller advances the episode
-stepper 10 ticks between calls; over LCM (tasks/lcm_runner.py) the planner process calls it
+stepper 10 ticks between calls; over LCM (tasks/lcm_world.py) the planner process calls it
 on every 10th robot state and publishes command_t and gripper_t.
 
 Per atomic task:

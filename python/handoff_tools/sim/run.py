@@ -30,6 +30,8 @@ from __future__ import annotations
 
 import argparse
 import collections
+import contextlib
+import functools
 import math
 import os
 import shlex
@@ -66,12 +68,54 @@ FIRST_STATE_TIMEOUT_S = 20.0     # wall time to wait for the bridge's first stat
 STALL_TIMEOUT_S = 5.0            # wall time without a new state -> error
 POLICY_START_MARGIN_S = 10.0     # sim time beyond the stand-up duration to reach POLICY
 STOP_TIMEOUT_S = 5.0
+START_RESEND_TICKS = 50         # lockstep: telemetry ticks still PASSIVE after a start -> send again
 LOCKSTEP_DAMP_TICKS = 20         # damped states answered at the end of a lockstep run
 NETNS_CHOICES = ("private", "host", "inside")
 
 
 class SimError(RuntimeError):
     """A sim session that could not start or ended badly; the message says why."""
+
+
+class SimInterrupted(SimError):
+    """SIGTERM, SIGHUP or SIGINT arrived; the session was stopped cleanly."""
+
+    def __init__(self, signum: int):
+        self.signum = signum
+        super().__init__(f"stopped by {signal.Signals(signum).name}")
+
+
+def die_with_parent(parent_pid: int | None = None) -> None:
+    """In a child between fork and exec: ask the kernel for SIGTERM when the parent dies, so
+    a `kill -9` of this CLI leaves no runtime or bridge behind (they damp and exit on it)."""
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    PR_SET_PDEATHSIG = 1
+    libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+    if parent_pid is not None and os.getppid() != parent_pid:   # the parent died before prctl
+        os._exit(1)
+
+
+@contextlib.contextmanager
+def stop_on_signals():
+    """SIGTERM/SIGHUP (what `timeout`, CI and a closed terminal send) unwind like Ctrl-C, so the
+    session's `finally` damps and stops the children and closes the log."""
+    def handler(signum, frame):
+        # One unwinding only: a process-group signal and the netns parent's forwarded copy
+        # both arrive, and a second exception would cut the clean-up short.
+        for sig in previous:
+            signal.signal(sig, signal.SIG_IGN)
+        raise SimInterrupted(signum)
+
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGTERM, signal.SIGHUP)}
+    for sig in previous:
+        signal.signal(sig, handler)
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 @dataclass
@@ -89,6 +133,8 @@ class SimOptions:
     netns: str = "private"
     runtime_config: str = str(DEFAULT_RUNTIME_CONFIG)
     transport: str = "lcm"
+    scene_xml: str | None = None          # a prepared scene (a task's); None builds the G1 scene
+    progress: bool = True                 # the once-per-second status line
 
 
 @dataclass
@@ -224,12 +270,26 @@ def _env_with_package_path() -> dict[str, str]:
 
 
 def run_in_private_netns(argv: list[str]) -> int:
+    """Re-run this command inside a private namespace; a signal to this process is passed on
+    (the inner session stops its children), and the inner one dies with this one."""
     if shutil.which("unshare") is None:
         raise SimError("`unshare` is not available; install util-linux or run with --netns host")
+    child = subprocess.Popen(netns_reexec_command(argv), env=_env_with_package_path(),
+                             preexec_fn=functools.partial(die_with_parent, os.getpid()))
+
+    def forward(signum, frame):
+        child.send_signal(signum)
+
+    previous = {sig: signal.signal(sig, forward) for sig in (signal.SIGTERM, signal.SIGHUP)}
     try:
-        return subprocess.call(netns_reexec_command(argv), env=_env_with_package_path())
-    except KeyboardInterrupt:
-        return 130
+        while True:
+            try:
+                return child.wait()
+            except KeyboardInterrupt:      # Ctrl-C reached the inner session too; let it finish
+                continue
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 # ----------------------------------------------------------------------------- the session
@@ -252,6 +312,7 @@ class Child:
 class _StepState:
     first_state_t: float | None = None
     start_sent_wall: float = -1.0
+    start_sent_tick: int = 0
     next_command_t: float = 0.0
     next_progress_t: float = 0.0
     announced_standing: bool = False
@@ -265,7 +326,8 @@ class SimSession:
         self.opts = prepared.options
         self.children: list[Child] = []
         self.log_path = Path(self.opts.log_path) if self.opts.log_path else DEFAULT_LOG
-        self.run_dir = REPO_ROOT / "build" / "sim"
+        # The children's stdout/stderr beside the log: concurrent sessions keep theirs apart.
+        self.run_dir = self.log_path.parent
         # What the in-process subscriber has seen.
         self.sim_time: float | None = None
         self.last_state = None
@@ -280,11 +342,13 @@ class SimSession:
     # -- processes
     def _spawn(self, name: str, argv: list[str]) -> Child:
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        stderr_path = self.run_dir / f"{name}.stderr"
+        stem = "" if self.log_path == DEFAULT_LOG else f"{self.log_path.stem}."
+        stderr_path = self.run_dir / f"{stem}{name}.stderr"
         env = dict(os.environ, LCM_DEFAULT_URL=self.p.url)
-        with open(stderr_path, "wb") as err, open(self.run_dir / f"{name}.stdout", "wb") as out:
+        with open(stderr_path, "wb") as err, open(self.run_dir / f"{stem}{name}.stdout", "wb") as out:
             process = subprocess.Popen(argv, stdout=out, stderr=err, stdin=subprocess.DEVNULL, env=env,
-                                       cwd=REPO_ROOT, start_new_session=True)  # Ctrl-C reaches only us
+                                       cwd=REPO_ROOT, start_new_session=True,  # Ctrl-C reaches only us
+                                       preexec_fn=functools.partial(die_with_parent, os.getpid()))
         child = Child(name, process, stderr_path)
         self.children.append(child)
         return child
@@ -369,23 +433,34 @@ class SimSession:
         self.seq += 1
         self.lc.publish(self.p.topics.command, msg.encode())
 
-    def _publish_operator(self, request: str, utime: int) -> None:
+    def _publish_operator(self, request: str, utime: int, args=()) -> None:
         msg = self.types.operator_t()
         msg.utime = utime
         msg.seq = self.seq
         msg.request = request
-        msg.args = [0.0] * 6
+        msg.args = [float(a) for a in args] + [0.0] * (6 - len(args))
         self.seq += 1
         self.lc.publish(self.p.topics.operator, msg.encode())
 
     def run(self) -> dict | None:
+        """The whole session: launch, step `source` until done, stop, report."""
+        try:
+            self.start()
+            self.pump()
+        finally:
+            self.close()
+        return self._finish()
+
+    def start(self, source: CommandSource | None = None) -> None:
+        """Launch the runtime and the bridge and subscribe; `pump` then steps the session."""
         import lcm
 
         from handoff_tools.lcm_types import handoff_lcm
 
         self.types = handoff_lcm()
         check_binaries()
-        scene = self.build_scene()
+        scene = Path(self.opts.scene_xml) if self.opts.scene_xml else self.build_scene()
+        self.scene_path = scene
         self.log_path.parent.mkdir(parents=True, exist_ok=True)
         self.lc = lcm.LCM(self.p.url)
         self.event_log = lcm.EventLog(str(self.log_path), "w", overwrite=True)
@@ -395,35 +470,44 @@ class SimSession:
         self.lc.subscribe(topics.robot_state, self._on_state)
         self.lc.subscribe(topics.telemetry, self._on_telemetry)
         self.lc.subscribe(topics.safety_event, self._on_safety)
-
-        keyboard = None
-        source = self.p.source
-        try:
-            if source is None:
-                c = self.p.contract.command.ranges
-                keyboard = KeyboardCommand(self.p.contract.command.hold, c[0], c[2])
-                source = keyboard
-            self._spawn("handoff-runtime", self.runtime_argv())
-            time.sleep(0.2)   # the runtime subscribes before the bridge's first state
-            self._spawn("handoff-sim-bridge", self.bridge_argv(scene))
-            self._loop(source)
-        finally:
-            if keyboard is not None:
-                keyboard.close()
-            self._stop_children()
-            self.event_log.close()
-        return self._finish()
-
-    def _loop(self, source: CommandSource) -> None:
-        launch_wall = time.monotonic()
+        self.keyboard = None
+        self.source = source or self.p.source
+        if self.source is None:
+            c = self.p.contract.command.ranges
+            self.keyboard = KeyboardCommand(self.p.contract.command.hold, c[0], c[2])
+            self.source = self.keyboard
+        self._spawn("handoff-runtime", self.runtime_argv())
+        time.sleep(0.2)   # the runtime subscribes before the bridge's first state
+        self._spawn("handoff-sim-bridge", self.bridge_argv(scene))
+        self._launch_wall = time.monotonic()
         self.step_state = _StepState()
-        last_stepped_tick = -1
-        while True:
+        self._last_stepped_tick = -1
+        self.finished = False
+
+    def close(self) -> None:
+        """Stop the children (runtime first) and close the log; safe to call twice."""
+        if getattr(self, "_closed", False) or not hasattr(self, "lc"):
+            return
+        self._closed = True
+        try:
+            if self.keyboard is not None:
+                self.keyboard.close()
+            self._stop_children()
+        finally:
+            self.event_log.close()
+
+    def pump(self, stop_before=None) -> bool:
+        """Step the session on the bridge's states until it is done (returns False) or, in
+        lockstep, until `stop_before(state)` is true for the next state to step (returns True,
+        that state still unanswered: `next_state` is it, and what the caller sets on its
+        source now answers it)."""
+        source = self.source
+        while not self.finished:
             self.lc.handle_timeout(10)
             self._check_children()
             now_wall = time.monotonic()
             if self.last_state_wall == 0.0:
-                if now_wall - launch_wall > FIRST_STATE_TIMEOUT_S:
+                if now_wall - self._launch_wall > FIRST_STATE_TIMEOUT_S:
                     raise SimError(f"no robot state from handoff-sim-bridge within {FIRST_STATE_TIMEOUT_S:.0f} s "
                                    f"on {topics_label(self.p)}")
                 continue
@@ -432,24 +516,33 @@ class SimSession:
                                f"(last sim time {self.sim_time:.3f} s)")
             if not self.opts.lockstep:
                 if self._step(self.last_state, source):
-                    return
+                    self.finished = True
                 continue
             # Lockstep: decide at each state from what the runtime had done up to the
             # previous tick (its telemetry of tick k-1 precedes state k causally), so
             # every decision falls on the same tick in every run.
             while self.pending_states:
                 msg = self.pending_states[0]
-                if msg.tick <= last_stepped_tick:        # the bridge re-sent a state
+                if msg.tick <= self._last_stepped_tick:        # the bridge re-sent a state
                     self.pending_states.popleft()
                     continue
-                if last_stepped_tick >= 0 and self.telemetry_tick < last_stepped_tick:
+                if self._last_stepped_tick >= 0 and self.telemetry_tick < self._last_stepped_tick:
                     break                                # wait for the runtime's telemetry
+                if stop_before is not None and stop_before(msg):
+                    return True
                 self.pending_states.popleft()
-                last_stepped_tick = int(msg.tick)
+                self._last_stepped_tick = int(msg.tick)
                 self.sim_time = float(msg.sim_time)
                 self.last_state = msg
                 if self._step(msg, source):
-                    return
+                    self.finished = True
+                    return False
+        return False
+
+    @property
+    def next_state(self):
+        """In lockstep, the state `pump(stop_before=...)` stopped in front of."""
+        return self.pending_states[0] if self.pending_states else None
 
     def _step(self, msg, source: CommandSource) -> bool:
         """Operator, command and progress decisions at one robot state; True when done."""
@@ -464,12 +557,16 @@ class SimSession:
             self._publish_operator(request, utime)
             st.operator_in_charge = True
             print(f"[sim] operator {request} sent", flush=True)
-        # Operator start at launch; in free-running repeated until the runtime leaves
-        # PASSIVE (a first message can be lost while the runtime is still subscribing).
-        if not st.operator_in_charge and self.mode in (None, 0) and (st.start_sent_wall < 0 or
-                                       (not self.opts.lockstep and now_wall - st.start_sent_wall > 0.5)):
+        # Operator start at launch, repeated while the runtime stays PASSIVE: a first message
+        # can be lost while the runtime is still subscribing (a busy machine). In lockstep the
+        # runtime answers a start sent at tick 0 on tick 0, so a repeat is decided by its
+        # telemetry (ticks, not wall time) and never happens in a run where nothing was lost.
+        resend = (now_wall - st.start_sent_wall > 0.5 if not self.opts.lockstep else
+                  self.telemetry_tick >= st.start_sent_tick + START_RESEND_TICKS)
+        if not st.operator_in_charge and self.mode in (None, 0) and (st.start_sent_wall < 0 or resend):
             self._publish_operator("start", utime)
             st.start_sent_wall = now_wall
+            st.start_sent_tick = int(msg.tick)
             if not st.announced_standing:
                 print("[sim] standing up on the support band...", flush=True)
                 st.announced_standing = True
@@ -477,8 +574,9 @@ class SimSession:
             self.policy_start_t = t
             self._publish_operator("band_off", utime)
             c = source.command_at(0.0)
-            print(f"[sim] policy active, band released, commanding vx={c[0]:.2f} vy={c[1]:.2f} wz={c[2]:.2f}",
-                  flush=True)
+            if self.opts.progress:
+                print(f"[sim] policy active, band released, commanding vx={c[0]:.2f} vy={c[1]:.2f} "
+                      f"wz={c[2]:.2f}", flush=True)
             st.next_progress_t = t + PROGRESS_PERIOD_S
         command_due = self.opts.lockstep or t >= st.next_command_t
         if self.policy_start_t is None:
@@ -495,13 +593,14 @@ class SimSession:
         if done and self.opts.lockstep and st.damp_ticks_left < 0:
             # End on a tick of our choosing: damp, then answer a few damped states, so
             # the end of a lockstep run replays too (a signal lands at a random tick).
-            print("[sim] stopping (damping)", flush=True)
+            if self.opts.progress:
+                print("[sim] stopping (damping)", flush=True)
             self._publish_operator("damp", utime)
             st.damp_ticks_left = LOCKSTEP_DAMP_TICKS
         if command_due:
             self._publish_command(command, utime)
             st.next_command_t = t + COMMAND_PERIOD_S
-        if t >= st.next_progress_t and st.damp_ticks_left < 0:
+        if self.opts.progress and t >= st.next_progress_t and st.damp_ticks_left < 0:
             self._print_progress(t, command)
             st.next_progress_t += PROGRESS_PERIOD_S
         if st.damp_ticks_left >= 0:
@@ -534,7 +633,8 @@ class SimSession:
         if self.opts.render_dir:
             from handoff_tools.sim.render import render_log
 
-            frames = render_log(self.log_path, self.opts.render_dir, self.p.robot, SCENE_XML, topics=self.p.topics)
+            frames = render_log(self.log_path, self.opts.render_dir, self.p.robot, self.scene_path,
+                                topics=self.p.topics)
             print(f"[sim] rendered {len(frames)} frames into {self.opts.render_dir}", flush=True)
         print(f"[sim] log: {self.log_path}", flush=True)
         return report
@@ -567,7 +667,12 @@ def run_sim(options: SimOptions, argv: list[str]) -> int:
         assert_private_network()
     else:
         print(f"[sim] --netns host: LCM traffic uses the host network ({prepared.url})", flush=True)
-    report = SimSession(prepared).run()
+    try:
+        with stop_on_signals():
+            report = SimSession(prepared).run()
+    except SimInterrupted as exc:
+        print(f"[sim] {exc}: runtime and bridge stopped, log closed", file=sys.stderr, flush=True)
+        return 128 + exc.signum
     if report is not None:
         print_report_summary(report)
     return 0

@@ -1,8 +1,12 @@
 """`handoff task list` and `handoff task run NAME --policy P --seeds 0-9 --out DIR
 [--instruction "..."] [--render] [--llm-config FILE]` -> DIR/results.json.
 
-Trials run in-process on the episode stepper (the bridge's MujocoSim + the Controller in
-lockstep). Exit status 0 when every seed succeeded, 1 when some failed, 2 on bad input.
+`--mode inprocess` (default, fast batches) runs trials on the episode stepper (the bridge's
+MujocoSim + the Controller in lockstep, one process); `--mode lcm` runs this process as the
+planner against `handoff-runtime` and `handoff-sim-bridge` over LCM (lockstep, inside a
+private network namespace unless `--netns host`), the interface a robot's runtime serves;
+each seed's LCM log and run report are kept in DIR/lcm/.
+Exit status 0 when every seed succeeded, 1 when some failed, 2 on bad input.
 """
 
 from __future__ import annotations
@@ -14,6 +18,11 @@ import sys
 from pathlib import Path
 
 from handoff_tools.planner.errors import PlannerError
+from handoff_tools.sim.run import SimError, SimInterrupted, add_netns_argument, assert_private_network, \
+    run_in_private_netns, stop_on_signals
+
+
+MODES = ("inprocess", "lcm")
 
 
 def add_task_parser(sub: argparse._SubParsersAction) -> None:
@@ -28,6 +37,10 @@ def add_task_parser(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--instruction", default=None, help="instead of the task's default instruction")
     run.add_argument("--render", action="store_true", help="DIR/render/seed<N>/: external + head camera frames, mp4")
     run.add_argument("--llm-config", default=None, metavar="FILE", help="LLM fallback for the reasoner")
+    run.add_argument("--mode", choices=MODES, default="inprocess",
+                     help="inprocess (default): the episode stepper in this process; lcm: this process is the "
+                          "planner, handoff-runtime and the sim bridge run as processes on LCM")
+    add_netns_argument(run)
 
 
 def cmd_task(args: argparse.Namespace) -> int:
@@ -54,12 +67,28 @@ def cmd_task(args: argparse.Namespace) -> int:
     except PlannerError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    results = run_task(spec, seeds, args.policy, Path(args.out), args.instruction, args.render, llm)
+    if args.mode == "lcm":
+        if args.netns == "private":
+            return run_in_private_netns(args.argv)
+        if args.netns == "inside":
+            assert_private_network()
+    try:
+        with stop_on_signals():
+            results = run_task(spec, seeds, args.policy, Path(args.out), args.instruction, args.render, llm,
+                               mode=args.mode)
+    except SimInterrupted as exc:
+        print(f"[task] {exc}: runtime and bridge stopped", file=sys.stderr)
+        return 128 + exc.signum
+    except SimError as exc:
+        print(f"[task] error: {exc}", file=sys.stderr)
+        return 2
     return 0 if results["success_rate"] == 1.0 else 1
 
 
-def run_task(spec, seeds, policy: str, out: Path, instruction=None, render: bool = False, llm=None) -> dict:
+def run_task(spec, seeds, policy: str, out: Path, instruction=None, render: bool = False, llm=None,
+             mode: str = "inprocess") -> dict:
     from handoff_tools.tasks.inprocess import run_inprocess
+    from handoff_tools.tasks.lcm_world import run_lcm
 
     out.mkdir(parents=True, exist_ok=True)
     per_seed = []
@@ -68,8 +97,11 @@ def run_task(spec, seeds, policy: str, out: Path, instruction=None, render: bool
         if render:
             from handoff_tools.tasks.render import Recorder
             recorder = Recorder(out / "render" / f"seed{seed}")
-        result, world = run_inprocess(spec, seed, policy, instruction, llm=llm,
-                                      on_step=recorder.on_step if recorder else None)
+        on_step = recorder.on_step if recorder else None
+        if mode == "lcm":
+            result, world, _ = run_lcm(spec, seed, policy, out / "lcm", instruction, llm=llm, on_step=on_step)
+        else:
+            result, world = run_inprocess(spec, seed, policy, instruction, llm=llm, on_step=on_step)
         if recorder is not None:
             recorder.finish(world)
         per_seed.append(result.to_dict())
@@ -77,7 +109,7 @@ def run_task(spec, seeds, policy: str, out: Path, instruction=None, render: bool
               f"({result.sim_time_s:.1f} s sim, {result.wall_time_s:.1f} s wall)", flush=True)
     rate = sum(r["success"] for r in per_seed) / len(per_seed)
     results = {"task": spec.name, "policy": policy, "instruction": instruction or spec.instruction,
-               "success_rate": rate, "seeds": per_seed}
+               "mode": mode, "success_rate": rate, "seeds": per_seed}
     (out / "results.json").write_text(json.dumps(results, indent=1))
     print(f"[task] {spec.name}: success rate {rate:.2f} over {len(per_seed)} seed(s) -> {out / 'results.json'}")
     return results

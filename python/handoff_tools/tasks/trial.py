@@ -4,7 +4,7 @@ the push, fall and time-limit checks, the judgement and the per-seed result.
 A `World` is the robot link seen from the planner: `start()` (stand up, policy on),
 `observe()`, `send(output)`, `advance()` (0.02 s of sim time), `push(force, s)`,
 `objects()` (ground truth for the judgement) and `close()`. tasks/inprocess.py steps the
-C++ episode stepper; tasks/lcm_runner.py talks to handoff-runtime and the bridge over LCM.
+C++ episode stepper; tasks/lcm_world.py talks to handoff-runtime and the bridge over LCM.
 """
 
 from __future__ import annotations
@@ -73,11 +73,12 @@ class TrialResult:
     sim_time_s: float = 0.0
     wall_time_s: float = 0.0
     plan: list[str] = field(default_factory=list)
+    goals: list[dict] = field(default_factory=list)   # where each goal object ended, against its region
 
     def to_dict(self) -> dict:
         return {"seed": self.seed, "success": self.success, "reason": self.reason, "phases": self.phases,
                 "sim_time_s": round(self.sim_time_s, 3), "wall_time_s": round(self.wall_time_s, 2),
-                "plan": self.plan}
+                "plan": self.plan, "goals": self.goals}
 
 
 def make_plan(instruction: str, llm=None):
@@ -142,6 +143,7 @@ def run_trial(world: World, spec: TaskSpec, scene: TaskScene, seed: int, instruc
     if runner is not None:
         result.phases = [{"phase": p.name, "start_s": round(p.start_s, 2),
                           "end_s": None if p.end_s is None else round(p.end_s, 2)} for p in runner.phases]
+    result.goals = goal_report(spec, scene, world.objects())
     if result.reason:          # the plan itself failed
         return _finish(result, wall)
     phase = runner.phases[-1].name if runner.phases else "start"
@@ -156,6 +158,20 @@ def run_trial(world: World, spec: TaskSpec, scene: TaskScene, seed: int, instruc
         result.success = verdict is None
         result.reason = "success" if verdict is None else verdict
     return _finish(result, wall)
+
+
+def goal_report(spec: TaskSpec, scene: TaskScene, objects: dict[str, ObjectState]) -> list[dict]:
+    """Each goal object's final position: horizontal distance from its region's centre, height of
+    its bottom above the region's top, and whether a hand still holds it."""
+    out = []
+    for goal in spec.goals:
+        obj, region = objects[goal.object], scene.box(goal.region)
+        bottom = float(obj.pos[2] - scene.box(goal.object).half_size[2])
+        out.append({"object": goal.object, "region": goal.region, "held": bool(obj.held),
+                    "pos": [round(float(v), 4) for v in obj.pos],
+                    "from_centre_m": round(float(np.linalg.norm(obj.pos[:2] - np.array(region.pos[:2]))), 4),
+                    "above_top_m": round(bottom - float(region.top), 4)})
+    return out
 
 
 def _phase_marker(name: str, t: float):
