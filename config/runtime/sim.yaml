@@ -47,6 +47,32 @@ controller:
       crc_failures: damp            # transport.dds.crc_failure_limit in a row
       loop_overruns: damp
       link_error: damp              # robot variant changed, another rt/lowcmd writer
+  # The robot link: a received state is used only when its tick advances; in
+  # free-running a tick repeated this many times in a row (a stalled or replaying
+  # sender), a tick going backwards, or (LCM, the sender stamps utime) a state arriving
+  # later than the stream's best by more than max_state_lag_s is a link_error fault.
+  # Lockstep re-sends of the state being answered are answered again, not counted.
+  link:
+    max_repeated_states: 3          # 1..1000
+    max_state_lag_s: 0.075          # (0, 1]
+  # One planner: the runtime locks onto the first command_t.source it hears; others,
+  # a seq that does not increase (0 throughout = not numbered) and commands above the
+  # rate are refused (telemetry commands_*; logged). The lock is free again once the
+  # locked source had nothing accepted for command_timeout_s. Lockstep: at least the
+  # tracker rate (a synchronous planner answers every state).
+  planner:
+    max_rate_hz: 100                # 1..2000 (2 x the 50 Hz command rate)
+    burst: 10                       # 1..1000
+  # Operator requests (LCM): refused when operator_t.utime is more than
+  # max_request_age_s from the robot's clock (robot_state_t.utime, or the telemetry's)
+  # or its seq does not increase per operator_t.source; each refusal is a safety event
+  # "refused: ...". estop_reset: who may `reset` an e-stop, by who latched it
+  # (remote = the wireless remote, lcm = the operator channel).
+  operator:
+    max_request_age_s: 0.5          # (0, 10]
+    estop_reset:
+      remote: [remote]
+      lcm: [lcm, remote]
   # The G1's wireless remote (LowState.wireless_remote; DDS links only, LCM states carry
   # none): buttons -> operator requests, edge-triggered. Buttons: R1 L1 start select R2
   # L2 F1 F2 A B X Y up right down left. policy must be a two-button chord; no button

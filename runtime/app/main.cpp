@@ -30,9 +30,12 @@
 #include "common/command_line.hpp"
 #include "common/policy_contract.hpp"
 #include "common/robot_config.hpp"
+#include "command/planner_lock.hpp"
 #include "common/yaml_fields.hpp"
 #include "controller/controller.hpp"
 #include "loop/rate_loop.hpp"
+#include "safety/operator_gate.hpp"
+#include "safety/state_freshness.hpp"
 #include "service.hpp"
 #include "service_log.hpp"
 #include "transport/lcm/lcm_link.hpp"
@@ -152,6 +155,10 @@ class RobotLink {
   virtual int handle_pending() = 0;
   // A reason to damp that the link itself detected, reported once per occurrence.
   virtual const char* fault() { return nullptr; }
+  // The robot's clock for a state (LCM: the sender's utime; DDS: tick x period, LowState
+  // has no time) and whether it is the sender's own stamp (then the lag check applies).
+  virtual int64_t robot_clock_ns(const handoff::RobotState& state) const { return state.time_ns; }
+  virtual bool sender_stamped() const { return true; }
   virtual std::string name() const = 0;
   virtual int64_t states() const = 0;
   virtual int64_t dropped() const = 0;
@@ -216,6 +223,8 @@ class DdsRobotLink : public RobotLink {
     const int m = lcm_.handle_pending();
     return n < 0 || m < 0 ? -1 : n + m;
   }
+  int64_t robot_clock_ns(const handoff::RobotState& state) const override { return state.tick * period_ns_; }
+  bool sender_stamped() const override { return false; }
   const char* fault() override {
     const int limit = dds_.config().crc_failure_limit;
     if (dds_.take_crc_failure_peak() >= limit) {  // a run that ended before this update counts
@@ -231,9 +240,17 @@ class DdsRobotLink : public RobotLink {
       return "robot mode_machine changed from the configured variant";
     }
     // Matching state is cached by DDS: a cheap read, checked every 64th call.
-    if ((++calls_ & 63) == 0 && dds_.lowcmd_writers() > 0 && !writer_reported_) {
-      writer_reported_ = true;
-      return "another process publishes rt/lowcmd";
+    if ((++calls_ & 63) == 0) {
+      if (dds_.lowcmd_writers() > 0 && !writer_reported_) {
+        writer_reported_ = true;
+        return "another process publishes rt/lowcmd";
+      }
+      // The robot is the one LowState writer: a second one (a replayer, a second sim)
+      // would mix its states with the robot's.
+      if (dds_.lowstate_writers() > 1 && !state_writer_reported_) {
+        state_writer_reported_ = true;
+        return "another process publishes rt/lowstate (a second robot state writer)";
+      }
     }
     return nullptr;
   }
@@ -247,7 +264,7 @@ class DdsRobotLink : public RobotLink {
   bool lockstep_;
   int64_t period_ns_;
   handoff::RobotState stamped_;
-  bool crc_reported_ = false, mode_reported_ = false, writer_reported_ = false;
+  bool crc_reported_ = false, mode_reported_ = false, writer_reported_ = false, state_writer_reported_ = false;
   int64_t calls_ = 0;
 };
 #endif
@@ -255,10 +272,20 @@ class DdsRobotLink : public RobotLink {
 // Everything one update needs, shared by the free-running loop and the lockstep handler.
 class Runtime {
  public:
-  Runtime(handoff::Controller& controller, LcmLink& link, RobotLink& robot)
+  Runtime(handoff::Controller& controller, LcmLink& link, RobotLink& robot, bool lockstep)
       : controller_(controller), link_(link), robot_(robot) {
     latest_state_.resize(controller.robot().num_joints());
     last_command_.resize(controller.robot().num_joints());
+    const handoff::ControllerConfig& config = controller.config();
+    handoff::PlannerLockConfig planner = config.planner;
+    if (lockstep && planner.max_rate_hz < config.tracker_rate_hz) {
+      // A synchronous lockstep planner answers every state: one command per tick is its rate.
+      planner.max_rate_hz = config.tracker_rate_hz;
+    }
+    planner_.configure(planner, config.command_timeout_s);
+    operator_gate_.configure(config.operator_gate);
+    freshness_.configure(config.link);
+    event_text_.reserve(256);
   }
 
   // Publishes the tick's joint command and telemetry, then any safety transitions.
@@ -273,17 +300,36 @@ class Runtime {
     robot_.publish_joint_command(command, state.tick);
     if (latency) latency->command_sent(handoff::monotonic_ns());
     last_command_ = command;  // same sizes every tick: no allocation
-    link_.publish_telemetry(controller_.telemetry(), controller_.command_stats());
+    link_.publish_telemetry(controller_.telemetry(), controller_.command_stats(), guard_stats());
     publish_events();
   }
+
+  handoff::GuardStats guard_stats() const {
+    handoff::GuardStats stats = planner_.stats();
+    stats.operator_refused = operator_gate_.refused() + reset_refusals_;
+    stats.states_refused = freshness_.refused();
+    return stats;
+  }
+
+  // A robot state the link must not use (repeated, backwards, late) that is a fault.
+  void state_fault(const char* reason, int64_t time_ns) {
+    int64_t held = 0;
+    if (state_log_.allow(handoff::monotonic_ns(), &held)) {
+      HLOG_WARN("robot link fault: %s; damping event=link_fault suppressed=%lld", reason, static_cast<long long>(held));
+    }
+    controller_.report_fault(handoff::FaultId::kLinkError, reason, time_ns);
+  }
+  handoff::StateFreshness& freshness() { return freshness_; }
 
   void publish_events() {
     handoff::SafetyEvent event;
     while (controller_.pop_event(&event)) {
       // Into DAMP/PASSIVE from an active mode is a warning in the journal.
       const bool to_safe = event.to == handoff::SafetyMode::kDamp || event.to == handoff::SafetyMode::kPassive;
-      handoff::service::logf(to_safe && event.from != event.to ? handoff::service::Level::kWarning
-                                                               : handoff::service::Level::kNotice,
+      const bool refused = event.reason.rfind("refused: ", 0) == 0;
+      if (refused && event.from == event.to && event.reason.find("estop_reset") != std::string::npos) ++reset_refusals_;
+      handoff::service::logf((to_safe && event.from != event.to) || refused ? handoff::service::Level::kWarning
+                                                                            : handoff::service::Level::kNotice,
                              "%s -> %s (%s) event=safety tick=%lld", handoff::to_string(event.from),
                              handoff::to_string(event.to), event.reason.c_str(), static_cast<long long>(event.tick));
       link_.publish_safety_event(event);
@@ -292,21 +338,75 @@ class Runtime {
 
   void on_operator(const handoff::lcm_transport::OperatorMessage& message, int64_t now_ns) {
     handoff::OperatorRequest request;
-    if (handoff::parse_operator_request(message.request, &request)) {
-      controller_.request(request, now_ns, "operator " + message.request);
-      publish_events();
-    } else if (!is_sim_only(message.request)) {
-      HLOG_WARN("ignored unknown operator request '%s'", message.request.c_str());
+    if (!handoff::parse_operator_request(message.request, &request)) {
+      if (!is_sim_only(message.request)) HLOG_WARN("ignored unknown operator request '%s'", message.request.c_str());
+      return;
     }
+    const handoff::OperatorVerdict verdict =
+        operator_gate_.check(message.source, message.seq, message.time_ns, robot_clock_ns, now_ns);
+    if (verdict != handoff::OperatorVerdict::kAccepted) {
+      // A replayed log can hold thousands: every one is counted, the first ones and then
+      // one a second become events and log lines.
+      int64_t held = 0;
+      if (operator_log_.allow(handoff::monotonic_ns(), &held)) {
+        event_text_ = "refused: operator ";
+        event_text_ += message.request;
+        event_text_ += " from source ";
+        event_text_ += std::to_string(message.source);
+        event_text_ += ": ";
+        event_text_ += operator_gate_.reason();
+        if (held > 0) event_text_ += " (" + std::to_string(held) + " more refused before this)";
+        controller_.record_event(event_text_, now_ns);
+        publish_events();
+      }
+      return;
+    }
+    controller_.request(request, now_ns, "operator " + message.request);
+    publish_events();
   }
 
-  void on_command(const handoff::CommandVector& command, int64_t now_ns) {
-    controller_.set_command(command, now_ns);
+  // True when the command reached the controller (the planner lock accepted it).
+  bool on_command(const handoff::CommandVector& command, const LcmLink::CommandMeta& meta, int64_t now_ns) {
+    planner_.set_release(controller_.config().command_timeout_s);  // follows a SIGHUP reload
+    const handoff::PlannerVerdict verdict = planner_.submit(meta.source, meta.seq, now_ns);
+    if (verdict == handoff::PlannerVerdict::kLocked) {
+      if (planner_.took_over()) {
+        HLOG_NOTICE("%s event=planner_takeover", planner_.reason());
+        controller_.record_event(planner_.reason(), now_ns);
+        publish_events();
+      } else {
+        HLOG_INFO("%s event=planner_lock", planner_.reason());
+      }
+    } else if (!planner_.accepted(verdict)) {
+      int64_t held = 0;
+      if (command_log_.allow(handoff::monotonic_ns(), &held)) {
+        HLOG_WARN("%s event=command_refused kind=%s suppressed=%lld", planner_.reason(), handoff::to_string(verdict),
+                  static_cast<long long>(held));
+      }
+      return false;
+    }
+    const handoff::CommandStatus status = controller_.set_command(command, now_ns);
+    if (status != handoff::CommandStatus::kAccepted) {
+      int64_t held = 0;
+      if (gate_log_.allow(handoff::monotonic_ns(), &held)) {
+        const handoff::CommandStats& stats = controller_.command_stats();
+        HLOG_WARN("planner command %s (seq %lld): %s event=command_%s rejected=%lld clamped=%lld suppressed=%lld",
+                  status == handoff::CommandStatus::kRejected ? "rejected" : "clamped to the contract's ranges",
+                  static_cast<long long>(meta.seq),
+                  status == handoff::CommandStatus::kRejected ? "non-finite value, previous command kept"
+                                                              : "out-of-range components",
+                  status == handoff::CommandStatus::kRejected ? "rejected" : "clamped",
+                  static_cast<long long>(stats.rejected), static_cast<long long>(stats.clamped),
+                  static_cast<long long>(held));
+      }
+    }
+    return true;
   }
 
   handoff::RobotState& latest_state() { return latest_state_; }
   const handoff::JointCommand& last_command() const { return last_command_; }
   bool have_state = false;
+  int64_t robot_clock_ns = -1;  // the latest used state's robot clock (-1: none yet)
   handoff::service::LatencyRecorder* latency = nullptr;  // --latency-out only
 
  private:
@@ -319,6 +419,12 @@ class Runtime {
   RobotLink& robot_;
   handoff::RobotState latest_state_;
   handoff::JointCommand last_command_;
+  handoff::PlannerLock planner_;
+  handoff::OperatorGate operator_gate_;
+  handoff::StateFreshness freshness_;
+  int64_t reset_refusals_ = 0;
+  std::string event_text_;
+  handoff::service::LogLimiter command_log_, gate_log_, operator_log_, state_log_;
 };
 
 // Ticks of damping published on shutdown so the drivers hold a damped pose
@@ -333,7 +439,20 @@ int run_free(handoff::Controller& controller, LcmLink& link, RobotLink& robot, R
 
   // A real link's clock is not ours: states are restamped with the local receive
   // time, so the controller's staleness check measures link latency + silence.
+  bool new_state = false;
+  int64_t new_state_sender_ns = 0;
   robot.on_robot_state([&](const handoff::RobotState& state) {
+    // Only a new tick is used and restamped: a stalled or replaying sender repeating a
+    // state would otherwise look fresh forever (it goes stale instead, and faults).
+    bool fault = false;
+    const int64_t received_ns = handoff::monotonic_ns();
+    if (runtime.freshness().judge_order(state.tick, &fault) != handoff::StateVerdict::kFresh) {
+      if (fault) runtime.state_fault(runtime.freshness().reason(), received_ns);
+      return;
+    }
+    new_state = true;
+    new_state_sender_ns = state.time_ns;
+    runtime.robot_clock_ns = robot.robot_clock_ns(state);
     handoff::RobotState& latest = runtime.latest_state();
     latest.tick = state.tick;
     latest.imu = state.imu;
@@ -341,7 +460,7 @@ int run_free(handoff::Controller& controller, LcmLink& link, RobotLink& robot, R
     std::copy(state.dq.begin(), state.dq.end(), latest.dq.begin());
     std::copy(state.tau.begin(), state.tau.end(), latest.tau.begin());
     latest.health = state.health;  // same sizes every time: no allocation after the first
-    latest.time_ns = handoff::monotonic_ns();
+    latest.time_ns = received_ns;
     if (runtime.latency) runtime.latency->state_received(latest.time_ns);
     if (!runtime.have_state) {
       HLOG_INFO("first robot state (tick %lld)", static_cast<long long>(state.tick));
@@ -349,8 +468,8 @@ int run_free(handoff::Controller& controller, LcmLink& link, RobotLink& robot, R
     }
     runtime.have_state = true;
   });
-  link.on_command([&](const handoff::CommandVector& command, int64_t, int64_t) {
-    runtime.on_command(command, handoff::monotonic_ns());
+  link.on_command([&](const handoff::CommandVector& command, const LcmLink::CommandMeta& meta) {
+    runtime.on_command(command, meta, handoff::monotonic_ns());
   });
   link.on_operator([&](const handoff::lcm_transport::OperatorMessage& message) {
     runtime.on_operator(message, handoff::monotonic_ns());
@@ -377,6 +496,13 @@ int run_free(handoff::Controller& controller, LcmLink& link, RobotLink& robot, R
       break;
     }
     service.between_ticks(tick.time_ns, controller);
+    if (new_state && robot.sender_stamped()) {
+      const handoff::RobotState& latest = runtime.latest_state();
+      if (runtime.freshness().judge_lag(latest.tick, new_state_sender_ns, latest.time_ns)) {
+        runtime.state_fault(runtime.freshness().reason(), tick.time_ns);
+      }
+    }
+    new_state = false;
     // Until the link has spoken there is nothing to control or to answer.
     if (runtime.have_state) runtime.run_update(tick.time_ns, tick.period_ns, runtime.latest_state());
     if (duration_ns > 0 && tick.time_ns - start_ns >= duration_ns) break;
@@ -428,6 +554,7 @@ int run_lockstep(handoff::Controller& controller, LcmLink& link, RobotLink& robo
   int64_t pending_since_ns = 0;
   int64_t latest_command_time_ns = -1;
   int64_t commands_missed = 0;
+  bool backwards_run = false;
 
   auto update_pending = [&]() {
     have_pending = false;
@@ -460,20 +587,31 @@ int run_lockstep(handoff::Controller& controller, LcmLink& link, RobotLink& robo
       HLOG_INFO("lockstep: first robot state (tick %lld)%s", static_cast<long long>(state.tick),
                    options.lockstep_command ? ", each state waits for its planner command" : "");
     }
-    if (state.tick <= last_tick || (have_pending && state.tick == pending_state.tick)) {
+    if (state.tick == last_tick || (have_pending && state.tick == pending_state.tick)) {
       // The bridge re-sent a state it has no answer for (e.g. it started first): answer
       // again without a second update, so every tick sees exactly one.
       if (state.tick == last_tick) robot.publish_joint_command(runtime.last_command(), state.tick);
       return;
     }
+    // Older than the newest state seen: never the bridge (its ticks only advance), a
+    // replay or a second sender. Refused, and a link fault once per run of them.
+    if (runtime.freshness().backwards(state.tick, have_pending ? pending_state.tick : last_tick)) {
+      if (!backwards_run) runtime.state_fault(runtime.freshness().reason(), have_pending ? pending_state.time_ns : last_time_ns);
+      backwards_run = true;
+      return;
+    }
+    backwards_run = false;
+    runtime.robot_clock_ns = robot.robot_clock_ns(state);
     pending_state = state;  // same sizes every tick: no allocation
     have_pending = true;
     pending_since_ns = handoff::monotonic_ns();
     if (!options.lockstep_command || latest_command_time_ns >= state.time_ns) update_pending();
   });
-  link.on_command([&](const handoff::CommandVector& command, int64_t time_ns, int64_t) {
+  link.on_command([&](const handoff::CommandVector& command, const LcmLink::CommandMeta& meta) {
     // Commands act at the state they are stamped for; in free lockstep at the latest state.
-    runtime.on_command(command, options.lockstep_command ? time_ns : last_time_ns);
+    // Only an accepted command (the locked planner's) may release a waiting state.
+    const int64_t time_ns = meta.time_ns;
+    if (!runtime.on_command(command, meta, options.lockstep_command ? time_ns : last_time_ns)) return;
     latest_command_time_ns = std::max(latest_command_time_ns, time_ns);
     if (have_pending && latest_command_time_ns >= pending_state.time_ns) update_pending();
   });
@@ -532,6 +670,13 @@ int main(int argc, char** argv) {
   if (!parse_args(argc, argv, &options)) {
     print_usage(stderr);
     return 2;
+  }
+
+  if (options.lcm_url) {
+    if (const std::string problem = handoff::lcm_transport::lcm_url_problem(*options.lcm_url); !problem.empty()) {
+      HLOG_ERR("configuration error: --lcm-url: %s, got '%s'", problem.c_str(), options.lcm_url->c_str());
+      return 2;
+    }
   }
 
   // SIGHUP's default action would kill us: handlers go in before anything slow.
@@ -608,7 +753,7 @@ int main(int argc, char** argv) {
   HLOG_INFO("robot %s, policy %s, %s over %s", controller.robot().name.c_str(),
                controller.contract().name.c_str(), options.lockstep ? "lockstep" : "free-running",
                file.transport_kind.c_str());
-  Runtime runtime(controller, *link, *robot);
+  Runtime runtime(controller, *link, *robot, options.lockstep);
   std::unique_ptr<handoff::service::LatencyRecorder> latency;
   if (!options.latency_out.empty()) {
     latency = std::make_unique<handoff::service::LatencyRecorder>();

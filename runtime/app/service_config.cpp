@@ -92,8 +92,8 @@ void validate_runtime_file(const std::string& file, const std::optional<std::str
     if (kind != "lcm" && kind != "dds") yf::fail(file, "transport.kind", "must be 'lcm' or 'dds', got '" + kind + "'");
     if (transport["url"]) {
       const std::string url = yf::as_string(transport["url"], "transport.url", file);
-      if (url.find("://") == std::string::npos) {
-        yf::fail(file, "transport.url", "expected an LCM URL like udpm://239.255.76.67:7667?ttl=0, got '" + url + "'");
+      if (const std::string problem = handoff::lcm_transport::lcm_url_problem(url); !problem.empty()) {
+        yf::fail(file, "transport.url", problem + ", got '" + url + "'");
       }
     }
     if (transport["lockstep"]) (void)yf::as_bool(transport["lockstep"], "transport.lockstep", file);

@@ -55,6 +55,18 @@ void logf(Level lvl, const char* format, ...) {
   }
 }
 
+bool LogLimiter::allow(int64_t now_ns, int64_t* suppressed) {
+  if (logged_ < burst_ || now_ns - last_ns_ >= interval_ns_) {
+    *suppressed = held_;
+    held_ = 0;
+    ++logged_;
+    last_ns_ = now_ns;
+    return true;
+  }
+  ++held_;
+  return false;
+}
+
 std::string quoted(const std::string& value) {
   bool plain = !value.empty();
   for (char c : value) {

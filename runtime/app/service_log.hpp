@@ -6,6 +6,7 @@
 // The level is an atomic: a SIGHUP reload of `log.level` changes it between ticks.
 #pragma once
 
+#include <cstdint>
 #include <string>
 
 namespace handoff::service {
@@ -21,6 +22,22 @@ inline bool enabled(Level l) { return static_cast<int>(l) <= static_cast<int>(le
 
 // printf-style; the message is free text followed by key=value fields.
 void logf(Level level, const char* format, ...) __attribute__((format(printf, 2, 3)));
+
+// One kind of repeated log line (a flooding sender's refusals): the first `burst`
+// lines pass, then at most one per `interval_ns`, each saying how many were held back,
+// so a flood cannot stall the loop on stderr. Every occurrence is still counted by
+// its caller (telemetry).
+class LogLimiter {
+ public:
+  explicit LogLimiter(int burst = 10, int64_t interval_ns = 1'000'000'000) : burst_(burst), interval_ns_(interval_ns) {}
+  // True when this occurrence is logged; `suppressed` = occurrences held back since the last.
+  bool allow(int64_t now_ns, int64_t* suppressed);
+
+ private:
+  int burst_;
+  int64_t interval_ns_;
+  int64_t logged_ = 0, held_ = 0, last_ns_ = 0;
+};
 
 // `value` quoted when it holds spaces, quotes or '=' (for key=value fields).
 std::string quoted(const std::string& value);

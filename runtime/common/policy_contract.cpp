@@ -158,6 +158,9 @@ PolicyContract PolicyContract::parse_yaml(const std::string& yaml_text, const st
     throw ContractError(file + ": YAML error: " + e.what());
   }
   if (!root.IsMap()) throw ContractError(file + ": expected a mapping at the top level");
+  if (const std::string duplicate = find_duplicate_key(root); !duplicate.empty()) {
+    throw ContractError(file + ": " + duplicate);
+  }
 
   // Loader helpers throw ConfigError; contracts report ContractError (a ConfigError).
   try {
@@ -275,6 +278,8 @@ PolicyContract PolicyContract::parse_yaml(const std::string& yaml_text, const st
 
 PolicyContract PolicyContract::load(const std::string& path) {
   if (!fs::exists(path)) throw ContractError(path + ": file not found");
+  // A FIFO would block the read (and a SIGHUP reload with it).
+  if (!fs::is_regular_file(path)) throw ContractError(path + ": not a regular file");
   if (ends_with(path, ".onnx")) {
     const std::string onnx_path = fs::absolute(path).lexically_normal().string();
     std::optional<std::string> text;
@@ -286,7 +291,8 @@ PolicyContract PolicyContract::load(const std::string& path) {
     std::string source = path + " (metadata '" + kMetadataKey + "')";
     if (!text) {
       const std::string sidecar = path + ".contract.yaml";
-      std::ifstream in(sidecar);
+      std::ifstream in;
+      if (fs::is_regular_file(sidecar)) in.open(sidecar);
       if (!in) {
         throw ContractError(path + ": no '" + std::string(kMetadataKey) + "' metadata and no sidecar " + sidecar);
       }

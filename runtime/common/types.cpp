@@ -24,6 +24,17 @@ const char* to_string(OperatorRequest request) {
   return "unknown";
 }
 
+const char* to_string(OperatorSource source) {
+  return source == OperatorSource::kRemote ? "remote" : "lcm";
+}
+
+bool parse_operator_source(const std::string& text, OperatorSource* out) {
+  if (text == "lcm") *out = OperatorSource::kLcm;
+  else if (text == "remote") *out = OperatorSource::kRemote;
+  else return false;
+  return true;
+}
+
 bool parse_operator_request(const std::string& text, OperatorRequest* out) {
   struct Entry { const char* name; OperatorRequest request; };
   static constexpr Entry kEntries[] = {

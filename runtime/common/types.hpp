@@ -72,6 +72,13 @@ enum class OperatorRequest : int8_t {
   kReset,   // DAMP -> PASSIVE
 };
 
+// Where an operator request came from: the LCM operator channel or the G1's wireless
+// remote (through the robot link). Decides who may reset an e-stop.
+enum class OperatorSource : int8_t { kLcm = 0, kRemote = 1 };
+constexpr int kOperatorSourceCount = 2;
+const char* to_string(OperatorSource source);  // "lcm", "remote"
+bool parse_operator_source(const std::string& text, OperatorSource* out);
+
 const char* to_string(SafetyMode mode);
 const char* to_string(OperatorRequest request);  // the text parse_operator_request accepts
 bool parse_operator_request(const std::string& text, OperatorRequest* out);

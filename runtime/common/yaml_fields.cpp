@@ -1,7 +1,10 @@
 #include "common/yaml_fields.hpp"
 
+#include <sys/stat.h>
+
 #include <cmath>
-#include <fstream>
+#include <map>
+#include <sstream>
 
 namespace handoff::yaml_fields {
 
@@ -9,13 +12,56 @@ void fail(const std::string& file, const std::string& field, const std::string& 
   throw ConfigError(file + ": field '" + field + "': " + what);
 }
 
+void require_regular_file(const std::string& path) {
+  struct stat info {};
+  if (::stat(path.c_str(), &info) != 0) throw ConfigError(path + ": cannot open file");
+  if (!S_ISREG(info.st_mode)) {
+    throw ConfigError(path + ": not a regular file (" + (S_ISDIR(info.st_mode) ? "a directory" : S_ISFIFO(info.st_mode) ? "a FIFO" : "a device or socket") + ")");
+  }
+}
+
+std::string find_duplicate_key(const YAML::Node& node, const std::string& path) {
+  if (node.IsMap()) {
+    std::map<std::string, int> lines;
+    for (const auto& item : node) {
+      const std::string key = item.first.IsScalar() ? item.first.Scalar() : YAML::Dump(item.first);
+      const int line = item.first.Mark().line + 1;
+      const auto [it, inserted] = lines.emplace(key, line);
+      if (!inserted) {
+        return "field '" + join(path, key) + "': duplicate key (lines " + std::to_string(it->second) + " and " +
+               std::to_string(line) + ")";
+      }
+      std::string inner = find_duplicate_key(item.second, join(path, key));
+      if (!inner.empty()) return inner;
+    }
+  } else if (node.IsSequence()) {
+    for (size_t i = 0; i < node.size(); ++i) {
+      std::string inner = find_duplicate_key(node[i], index(path, i));
+      if (!inner.empty()) return inner;
+    }
+  }
+  return "";
+}
+
 YAML::Node load_file(const std::string& path) {
-  std::ifstream probe(path);
-  if (!probe) throw ConfigError(path + ": cannot open file");
+  require_regular_file(path);
+  YAML::Node root;
   try {
-    return YAML::LoadFile(path);
+    root = YAML::LoadFile(path);
   } catch (const YAML::Exception& e) {
     throw ConfigError(path + ": YAML error: " + e.what());
+  }
+  const std::string duplicate = find_duplicate_key(root);
+  if (!duplicate.empty()) throw ConfigError(path + ": " + duplicate);
+  return root;
+}
+
+void check_range(double value, double lo, double hi, bool lo_open, const std::string& path, const std::string& file) {
+  const bool above = lo_open ? value > lo : value >= lo;
+  if (!(above && value <= hi)) {
+    std::ostringstream range;
+    range << (lo_open ? "(" : "[") << lo << ", " << hi << "], got " << value;
+    fail(file, path, "must be in " + range.str());
   }
 }
 

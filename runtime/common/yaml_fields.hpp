@@ -14,8 +14,17 @@ namespace handoff::yaml_fields {
 
 [[noreturn]] void fail(const std::string& file, const std::string& field, const std::string& what);
 
-// Parses a whole file; a missing file or a syntax error names the file.
+// Parses a whole file; a missing file, one that is not a regular file (a FIFO or a
+// directory would block or mislead), a syntax error or a duplicate key names the file.
 YAML::Node load_file(const std::string& path);
+
+// Throws ConfigError unless `path` names a regular file (checked without opening it).
+void require_regular_file(const std::string& path);
+
+// yaml-cpp keeps the first of two equal keys where other parsers keep the last: a
+// duplicate would mean different settings to different tools, so every loader rejects
+// it. Returns "" or "field 'a.b': duplicate key (lines 3 and 9)".
+std::string find_duplicate_key(const YAML::Node& node, const std::string& path = "");
 
 // The child `key` of `parent`; throws if missing or null.
 YAML::Node require(const YAML::Node& parent, const std::string& key, const std::string& path,
@@ -43,6 +52,9 @@ std::array<double, N> as_array(const YAML::Node& node, const std::string& path, 
   for (size_t i = 0; i < N; ++i) out[i] = values[i];
   return out;
 }
+
+// A number's valid range: (lo, hi] when lo_open, else [lo, hi]; NaN is never inside.
+void check_range(double value, double lo, double hi, bool lo_open, const std::string& path, const std::string& file);
 
 // Shorthands: require(parent, key) then convert.
 inline double get_double(const YAML::Node& p, const std::string& key, const std::string& path, const std::string& file) {

@@ -139,7 +139,7 @@ struct Controller::Impl {
     RemoteAction action;
     if (!remote.update(state.health.remote_buttons, &action)) return;
     safety.request(RemoteMap::request_for(action, safety.mode()), time_ns, remote_reasons[static_cast<int>(action)],
-                   tick);
+                   tick, OperatorSource::kRemote);
   }
 
   void step(int64_t time_ns, const RobotState& state) {
@@ -203,6 +203,7 @@ void Controller::configure(const RobotConfig& robot, const PolicyContract& contr
   next->tracker.configure(robot, contract, config.stand_up_duration_s, config.damping_kd_scale);
   next->safety.configure(robot, config.safety);
   next->monitor.configure(robot, config.safety);
+  next->safety.set_estop_reset(config.operator_gate.estop_reset);
   const std::string remote_problem = validate(config.remote);
   if (!remote_problem.empty()) throw ConfigError("controller.remote: " + remote_problem);
   next->remote.configure(config.remote);
@@ -292,8 +293,12 @@ void Controller::report_fault(FaultId id, const std::string& reason, int64_t tim
   impl_->monitor.report(id, reason);
 }
 
-void Controller::request(OperatorRequest request, int64_t time_ns, const std::string& reason) {
-  impl_->safety.request(request, time_ns, reason, impl_->tick);
+bool Controller::request(OperatorRequest request, int64_t time_ns, const std::string& reason, OperatorSource source) {
+  return impl_->safety.request(request, time_ns, reason, impl_->tick, source);
+}
+
+void Controller::record_event(const std::string& reason, int64_t time_ns) {
+  impl_->safety.record(reason, time_ns, impl_->tick);
 }
 
 SafetyMode Controller::mode() const { return impl_->safety.mode(); }

@@ -41,6 +41,28 @@ struct SafetyThresholds {
   std::array<FaultReaction, kFaultCount> reactions = default_fault_reactions();
 };
 
+// controller.link: when a received robot state counts as fresh (the runtime's robot
+// link; safety/state_freshness.hpp). Lockstep re-sends are answered, not counted.
+struct LinkFreshnessConfig {
+  int max_repeated_states = 3;       // free-running: states in a row with an unchanged tick
+  double max_state_lag_s = 0.075;    // sender clock behind ours by more than this vs the stream's best
+};
+
+// controller.planner: the one planner the runtime listens to (command/planner_lock.hpp).
+struct PlannerLockConfig {
+  double max_rate_hz = 100.0;        // accepted commands per second from the locked source
+  int burst = 10;                    // commands beyond the rate a burst may carry
+};
+
+// controller.operator: which operator requests count (safety/operator_gate.hpp).
+struct OperatorGateConfig {
+  double max_request_age_s = 0.5;    // |request utime - robot clock| above this: refused
+  // estop_reset[who latched] = bit mask of OperatorSource values that may `reset` it.
+  std::array<uint8_t, kOperatorSourceCount> estop_reset = {
+      static_cast<uint8_t>(1u << static_cast<int>(OperatorSource::kLcm) | 1u << static_cast<int>(OperatorSource::kRemote)),
+      static_cast<uint8_t>(1u << static_cast<int>(OperatorSource::kRemote))};
+};
+
 struct ControllerConfig {
   double tracker_rate_hz = 500.0;
   double command_timeout_s = 0.5;       // older commands decay to the contract's hold command
@@ -49,6 +71,9 @@ struct ControllerConfig {
   bool auto_policy_after_stand_up = true;
   double damping_kd_scale = 1.0;        // DAMP/PASSIVE: kp = 0, kd = scale * config kd
   SafetyThresholds safety;
+  LinkFreshnessConfig link;
+  PlannerLockConfig planner;
+  OperatorGateConfig operator_gate;     // the `operator:` section
   RemoteMapConfig remote;               // controller.remote: the wireless remote's buttons
   // Deploy-time CoP filter between action processing and the tracker (paper C.1);
   // the `cop_filter:` section, off unless `enabled: true`.
@@ -66,6 +91,16 @@ struct SafetyEvent {
 
 struct CommandStats {
   int64_t accepted = 0, rejected = 0, clamped = 0;
+};
+
+// What the runtime's link guards refused (planner lock, operator gate, state
+// freshness), for telemetry; all zero where nothing guards (the bindings).
+struct GuardStats {
+  int64_t commands_other_source = 0;   // another planner while one is locked
+  int64_t commands_out_of_order = 0;   // seq not above the locked planner's last
+  int64_t commands_rate_limited = 0;   // beyond controller.planner.max_rate_hz + burst
+  int64_t operator_refused = 0;        // stale, out of order, or a reset not allowed
+  int64_t states_refused = 0;          // repeated (free-running), backwards or lagging states
 };
 
 // What the last update() did, for telemetry; refreshed in place every tick.
@@ -108,7 +143,12 @@ class Controller {
   // Planner command. Non-finite -> rejected (previous command kept); out of range ->
   // clamped. Both counted and reported.
   CommandStatus set_command(const CommandVector& command, int64_t time_ns);
-  void request(OperatorRequest request, int64_t time_ns, const std::string& reason = "operator");
+  // Returns false when it changed nothing (not applicable, or refused: a refusal is
+  // also a safety event with its reason). `source` decides who may reset an e-stop.
+  bool request(OperatorRequest request, int64_t time_ns, const std::string& reason = "operator",
+               OperatorSource source = OperatorSource::kLcm);
+  // A safety event without a transition (a refused request, a planner take-over).
+  void record_event(const std::string& reason, int64_t time_ns);
 
   SafetyMode mode() const;
   const TickTelemetry& telemetry() const;

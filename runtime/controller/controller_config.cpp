@@ -35,7 +35,8 @@ ControllerConfig ControllerConfig::load(const std::string& yaml_path) {
   const std::string path = "controller";
   reject_unknown_keys(node,
                       {"tracker_rate_hz", "command_timeout_s", "command_decay_s", "stand_up_duration_s",
-                       "auto_policy_after_stand_up", "damping_kd_scale", "safety", "cop_filter", "remote"},
+                       "auto_policy_after_stand_up", "damping_kd_scale", "safety", "cop_filter", "remote", "link",
+                       "planner", "operator"},
                       path, file);
 
   ControllerConfig config;
@@ -117,6 +118,56 @@ ControllerConfig ControllerConfig::load(const std::string& yaml_path) {
     }
   }
 
+  if (node["link"].IsDefined()) {
+    YAML::Node link = node["link"];
+    const std::string link_path = join(path, "link");
+    if (!link.IsMap()) fail(file, link_path, "expected a mapping");
+    reject_unknown_keys(link, {"max_repeated_states", "max_state_lag_s"}, link_path, file);
+    if (link["max_repeated_states"].IsDefined()) {
+      config.link.max_repeated_states =
+          as_int(link["max_repeated_states"], join(link_path, "max_repeated_states"), file);
+    }
+    read_optional(link, "max_state_lag_s", link_path, file, &config.link.max_state_lag_s);
+  }
+
+  if (node["planner"].IsDefined()) {
+    YAML::Node planner = node["planner"];
+    const std::string planner_path = join(path, "planner");
+    if (!planner.IsMap()) fail(file, planner_path, "expected a mapping");
+    reject_unknown_keys(planner, {"max_rate_hz", "burst"}, planner_path, file);
+    read_optional(planner, "max_rate_hz", planner_path, file, &config.planner.max_rate_hz);
+    if (planner["burst"].IsDefined()) config.planner.burst = as_int(planner["burst"], join(planner_path, "burst"), file);
+  }
+
+  if (node["operator"].IsDefined()) {
+    YAML::Node op = node["operator"];
+    const std::string op_path = join(path, "operator");
+    if (!op.IsMap()) fail(file, op_path, "expected a mapping");
+    reject_unknown_keys(op, {"max_request_age_s", "estop_reset"}, op_path, file);
+    read_optional(op, "max_request_age_s", op_path, file, &config.operator_gate.max_request_age_s);
+    if (op["estop_reset"].IsDefined()) {
+      YAML::Node reset = op["estop_reset"];
+      const std::string reset_path = join(op_path, "estop_reset");
+      if (!reset.IsMap()) fail(file, reset_path, "expected a mapping of lcm|remote -> [allowed sources]");
+      for (const auto& item : reset) {
+        const std::string key = item.first.Scalar();
+        OperatorSource latched;
+        if (!parse_operator_source(key, &latched)) fail(file, join(reset_path, key), "unknown source (known: lcm, remote)");
+        uint8_t mask = 0;
+        const std::vector<std::string> sources = as_strings(item.second, join(reset_path, key), file);
+        for (size_t i = 0; i < sources.size(); ++i) {
+          OperatorSource allowed;
+          if (!parse_operator_source(sources[i], &allowed)) {
+            fail(file, index(join(reset_path, key), i), "unknown source '" + sources[i] + "' (known: lcm, remote)");
+          }
+          mask |= static_cast<uint8_t>(1u << static_cast<int>(allowed));
+        }
+        if (mask == 0) fail(file, join(reset_path, key), "an e-stop nobody may reset needs a restart: list a source");
+        config.operator_gate.estop_reset[static_cast<int>(latched)] = mask;
+      }
+    }
+  }
+
   if (node["remote"].IsDefined()) {
     YAML::Node remote = node["remote"];
     const std::string remote_path = join(path, "remote");
@@ -170,29 +221,43 @@ ControllerConfig ControllerConfig::load(const std::string& yaml_path) {
     if (c.max_correction < 0.0) fail(file, join(cop_path, "max_correction"), "must be >= 0");
   }
 
-  if (config.tracker_rate_hz <= 0.0) fail(file, "controller.tracker_rate_hz", "must be > 0");
-  if (config.command_timeout_s < 0.0) fail(file, "controller.command_timeout_s", "must be >= 0");
-  if (config.command_decay_s < 0.0) fail(file, "controller.command_decay_s", "must be >= 0");
-  if (config.stand_up_duration_s < 0.0) fail(file, "controller.stand_up_duration_s", "must be >= 0");
-  if (config.damping_kd_scale < 0.0) fail(file, "controller.damping_kd_scale", "must be >= 0");
-  if (config.safety.max_tilt_rad <= 0.0) fail(file, "controller.safety.max_tilt_rad", "must be > 0");
-  if (config.safety.joint_velocity_factor <= 0.0) fail(file, "controller.safety.joint_velocity_factor", "must be > 0");
-  if (config.safety.state_timeout_s <= 0.0) fail(file, "controller.safety.state_timeout_s", "must be > 0");
+  // Every rate, timeout and threshold has a range: a typo (1e9 Hz, a 100 rad tilt, a
+  // zero damping gain) must stop the start, not silently spin, never fault or go limp.
+  constexpr double kPi = 3.14159265358979323846;
+  struct Range { const char* field; double value; double lo, hi; bool lo_open; };
   const SafetyThresholds& t = config.safety;
-  if (!(t.max_angular_velocity_rad_s > 0.0)) fail(file, "controller.safety.max_angular_velocity_rad_s", "must be > 0");
-  if (!(t.lost_connection_s > 0.0)) fail(file, "controller.safety.lost_connection_s", "must be > 0");
-  if (!(t.motor_temperature_hysteresis_c >= 0.0)) {
-    fail(file, "controller.safety.motor_temperature_hysteresis_c", "must be >= 0");
-  }
+  const Range ranges[] = {
+      {"controller.tracker_rate_hz", config.tracker_rate_hz, 50.0, 2000.0, false},
+      {"controller.command_timeout_s", config.command_timeout_s, 0.0, 1.0, false},
+      {"controller.command_decay_s", config.command_decay_s, 0.0, 5.0, false},
+      {"controller.stand_up_duration_s", config.stand_up_duration_s, 0.0, 60.0, true},
+      {"controller.damping_kd_scale", config.damping_kd_scale, 0.0, 10.0, true},
+      {"controller.safety.max_tilt_rad", t.max_tilt_rad, 0.0, kPi / 2, true},
+      {"controller.safety.joint_velocity_factor", t.joint_velocity_factor, 0.0, 10.0, true},
+      {"controller.safety.state_timeout_s", t.state_timeout_s, 0.0, 1.0, true},
+      {"controller.safety.max_angular_velocity_rad_s", t.max_angular_velocity_rad_s, 0.0, 100.0, true},
+      {"controller.safety.lost_connection_s", t.lost_connection_s, 0.0, 1.0, true},
+      {"controller.safety.motor_temperature_hysteresis_c", t.motor_temperature_hysteresis_c, 0.0, 50.0, false},
+      {"controller.safety.motor_temperature_limit_c", t.motor_temperature_limit_c, 0.0, 200.0, true},
+      {"controller.safety.battery_min_voltage_v", t.battery_min_voltage_v, 0.0, 100.0, false},
+      {"controller.safety.command_stale_s", t.command_stale_s, 0.0, 60.0, true},
+      {"controller.safety.loop_overruns_in_a_row", static_cast<double>(t.loop_overruns_in_a_row), 1.0, 100000.0, false},
+      {"controller.link.max_repeated_states", static_cast<double>(config.link.max_repeated_states), 1.0, 1000.0, false},
+      {"controller.link.max_state_lag_s", config.link.max_state_lag_s, 0.0, 1.0, true},
+      {"controller.planner.max_rate_hz", config.planner.max_rate_hz, 1.0, 2000.0, false},
+      {"controller.planner.burst", static_cast<double>(config.planner.burst), 1.0, 1000.0, false},
+      {"controller.operator.max_request_age_s", config.operator_gate.max_request_age_s, 0.0, 10.0, true},
+      {"controller.cop_filter.delta", config.cop_filter.delta, 0.0, 0.5, false},
+      {"controller.cop_filter.max_correction", config.cop_filter.max_correction, 0.0, 1.0, false},
+  };
+  for (const Range& r : ranges) check_range(r.value, r.lo, r.hi, r.lo_open, r.field, file);
   if (!(t.motor_temperature_limit_c > t.motor_temperature_hysteresis_c)) {
     fail(file, "controller.safety.motor_temperature_limit_c", "must be > motor_temperature_hysteresis_c");
   }
-  if (!(t.battery_min_voltage_v >= 0.0)) fail(file, "controller.safety.battery_min_voltage_v", "must be >= 0 (0 = off)");
   if (!(t.command_stale_s > config.command_timeout_s)) {
     fail(file, "controller.safety.command_stale_s",
          "must be > controller.command_timeout_s (the command decays to hold before the planner counts as gone)");
   }
-  if (t.loop_overruns_in_a_row < 1) fail(file, "controller.safety.loop_overruns_in_a_row", "must be >= 1");
   return config;
 }
 

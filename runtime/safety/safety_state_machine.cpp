@@ -106,7 +106,8 @@ void SafetyStateMachine::force_damp(const std::string& reason, int64_t time_ns, 
   if (mode_ != SafetyMode::kDamp) transition(SafetyMode::kDamp, reason, time_ns, tick);
 }
 
-bool SafetyStateMachine::request(OperatorRequest request, int64_t time_ns, const std::string& reason, int64_t tick) {
+bool SafetyStateMachine::request(OperatorRequest request, int64_t time_ns, const std::string& reason, int64_t tick,
+                                 OperatorSource source) {
   switch (request) {
     case OperatorRequest::kStart:
       if (mode_ != SafetyMode::kPassive || !last_fault_.empty() || !blocking_start_.empty()) return false;
@@ -130,12 +131,22 @@ bool SafetyStateMachine::request(OperatorRequest request, int64_t time_ns, const
       return true;
     case OperatorRequest::kEstop: {
       const bool changed = !estop_latched_ || mode_ != SafetyMode::kDamp;
+      // The first latcher keeps the latch: a second e-stop must not widen who may reset it.
+      if (!estop_latched_) estop_source_ = source;
       estop_latched_ = true;
       if (mode_ != SafetyMode::kDamp) transition(SafetyMode::kDamp, "estop: " + reason, time_ns, tick);
       return changed;
     }
     case OperatorRequest::kReset:
       if (mode_ != SafetyMode::kDamp) return false;
+      if (estop_latched_ && !(estop_reset_[static_cast<int>(estop_source_)] & (1u << static_cast<int>(source)))) {
+        transition(mode_,
+                   std::string("refused: ") + reason + ": the e-stop latched by " + to_string(estop_source_) +
+                       " is reset only from the sources in controller.operator.estop_reset." +
+                       to_string(estop_source_),
+                   time_ns, tick);
+        return false;
+      }
       estop_latched_ = false;
       stand_up_done_ = false;
       hold_ = false;

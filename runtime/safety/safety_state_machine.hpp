@@ -9,6 +9,7 @@
 // state), which we accept.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -34,8 +35,15 @@ class SafetyStateMachine {
   bool check_state(const RobotState& state, int64_t now_ns, int64_t tick);
   // Reports a fault found elsewhere (non-finite action, policy error) -> DAMP.
   void fault(const std::string& reason, int64_t time_ns, int64_t tick);
-  // Operator request; returns true if it changed the mode (or latched an estop).
-  bool request(OperatorRequest request, int64_t time_ns, const std::string& reason, int64_t tick = 0);
+  // Operator request; returns true if it changed the mode (or latched an estop). A
+  // `reset` of an e-stop from a source its latcher does not allow (set_estop_reset) is
+  // refused and recorded as an event without a transition.
+  bool request(OperatorRequest request, int64_t time_ns, const std::string& reason, int64_t tick = 0,
+               OperatorSource source = OperatorSource::kLcm);
+  // estop_reset[who latched] = bit mask of the OperatorSource values that may reset it.
+  void set_estop_reset(const std::array<uint8_t, kOperatorSourceCount>& masks) { estop_reset_ = masks; }
+  // An event without a transition (mode -> same mode), e.g. a refused request.
+  void record(const std::string& reason, int64_t time_ns, int64_t tick) { transition(mode_, reason, time_ns, tick); }
   // The controller tells us the stand-up reached the default pose; with
   // `auto_policy` this moves STAND_UP -> POLICY.
   void stand_up_complete(bool auto_policy, int64_t time_ns, int64_t tick);
@@ -72,6 +80,8 @@ class SafetyStateMachine {
   std::vector<std::string> joint_names_;
   SafetyMode mode_ = SafetyMode::kPassive;
   bool estop_latched_ = false;
+  OperatorSource estop_source_ = OperatorSource::kLcm;
+  std::array<uint8_t, kOperatorSourceCount> estop_reset_ = {0xFF, 0xFF};
   bool stand_up_done_ = false;
   bool hold_ = false;  // a hold fault stopped the policy; the operator resumes it
   std::string blocking_start_, blocking_policy_;

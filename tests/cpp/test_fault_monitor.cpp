@@ -483,32 +483,34 @@ TEST(FaultConfigTest, KeysLoadAndBadValuesNameTheField) {
       EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
     }
   };
-  expect_error(test::replace_once(base, "  safety:\n", "  safety:\n    max_tilt: 1.0\n"),
+  // Each case edits the key in place: a second copy of a key is itself an error.
+  expect_error(test::replace_once(base, "max_tilt_rad: 1.0", "max_tilt: 1.0"),
                "'controller.safety.max_tilt': unknown field");
-  expect_error(test::replace_once(base, "  safety:\n", "  safety:\n    reactions: {orientation: hold}\n"),
+  expect_error(test::replace_once(base, "      orientation: damp", "      orientation: hold"),
                "'hold' cannot act on orientation");
-  expect_error(test::replace_once(base, "  safety:\n", "  safety:\n    reactions: {non_finite: off}\n"),
+  expect_error(test::replace_once(base, "    reactions:\n", "    reactions:\n      non_finite: off\n"),
                "a non-finite state always damps");
-  expect_error(test::replace_once(base, "  safety:\n", "  safety:\n    reactions: {battery: explode}\n"),
+  expect_error(test::replace_once(base, "      battery: hold", "      battery: explode"),
                "must be off, hold, hold_policy, damp or passive, got 'explode'");
-  expect_error(test::replace_once(base, "  safety:\n", "  safety:\n    reactions: {battery: hold_policy}\n"),
+  expect_error(test::replace_once(base, "      battery: hold", "      battery: hold_policy"),
                "'hold_policy' is for command_stale only");
-  expect_error(test::replace_once(base, "  safety:\n", "  safety:\n    reactions: {tilt: damp}\n"),
+  expect_error(test::replace_once(base, "    reactions:\n", "    reactions:\n      tilt: damp\n"),
                "'controller.safety.reactions.tilt': unknown fault (known: non_finite");
-  expect_error(test::replace_once(base, "  safety:\n", "  safety:\n    motor_fault_mask: lots\n"),
+  expect_error(test::replace_once(base, "motor_fault_mask: 0xFFFFFFFF", "motor_fault_mask: lots"),
                "must be a 32-bit mask");
-  expect_error(test::replace_once(base, "  safety:\n", "  safety:\n    command_stale_s: 0.2\n"),
+  expect_error(test::replace_once(base, "command_stale_s: 2.0", "command_stale_s: 0.2"),
                "'controller.safety.command_stale_s': must be > controller.command_timeout_s");
-  expect_error(test::replace_once(base, "  safety:\n", "  safety:\n    motor_temperature_hysteresis_c: -1\n"),
-               "motor_temperature_hysteresis_c': must be >= 0");
-  expect_error(test::replace_once(base, "  safety:\n", "  safety:\n    loop_overruns_in_a_row: 0\n"),
-               "loop_overruns_in_a_row': must be >= 1");
-  expect_error(test::replace_once(base, "  safety:\n", "  remote:\n    policy: [A]\n  safety:\n"),
+  expect_error(test::replace_once(base, "motor_temperature_hysteresis_c: 10.0", "motor_temperature_hysteresis_c: -1"),
+               "motor_temperature_hysteresis_c': must be in [0, 50], got -1");
+  expect_error(test::replace_once(base, "loop_overruns_in_a_row: 10", "loop_overruns_in_a_row: 0"),
+               "loop_overruns_in_a_row': must be in [1, 100000], got 0");
+  expect_error(test::replace_once(base, "policy: \\[L1, A\\]", "policy: [A]"),
                "'policy' must be a chord of exactly two buttons");
-  expect_error(test::replace_once(base, "  safety:\n", "  remote:\n    damp: [Z]\n  safety:\n"),
-               "'controller.remote.damp[0]': unknown button 'Z'");
-  expect_error(test::replace_once(base, "  safety:\n", "  remote:\n    stand: [L1]\n  safety:\n"),
-               "'stand' and 'policy' share L1");
+  expect_error(test::replace_once(base, "damp: \\[B\\]", "damp: [Z]"), "'controller.remote.damp[0]': unknown button 'Z'");
+  expect_error(test::replace_once(base, "stand: \\[start\\]", "stand: [L1]"), "'stand' and 'policy' share L1");
+  // A duplicate key names both lines (yaml-cpp alone would keep the first silently).
+  expect_error(test::replace_once(base, "  safety:\n", "  safety:\n    max_tilt_rad: 0.5\n"),
+               "'controller.safety.max_tilt_rad': duplicate key (lines ");
 }
 
 }  // namespace

@@ -36,7 +36,7 @@ TEST(LcmLink, ControllerSideReceivesStatesCommandsAndOperatorRequests) {
     last_base = {raw.base_pos[0], raw.base_pos[1], raw.base_pos[2]};
     EXPECT_DOUBLE_EQ(state.q[28], 0.28);
   });
-  link.on_command([&](const CommandVector& command, int64_t, int64_t) {
+  link.on_command([&](const CommandVector& command, const LcmLink::CommandMeta&) {
     ++commands;
     EXPECT_DOUBLE_EQ(command[kVx], 0.5);
   });

@@ -141,6 +141,13 @@ DdsLink::DdsLink(const DdsConfig& config, DdsRole role, int num_joints)
   dds_qos_t* reader_qos = dds_create_qos();
   dds_qset_reliability(reader_qos, DDS_RELIABILITY_BEST_EFFORT, 0);
   dds_qset_history(reader_qos, DDS_HISTORY_KEEP_LAST, 1);
+  if (const int writers = lowstate_writers(); writers > 1) {
+    throw DdsError(DdsError::Kind::kRefused,
+                   std::to_string(writers) + " processes publish " + config_.lowstate_topic +
+                       ": the robot must be the only one (a second sim bridge, a replayer?); its states would be "
+                       "mixed with the robot's");
+  }
+
   dds_qos_t* writer_qos = dds_create_qos();
   dds_qset_reliability(writer_qos, DDS_RELIABILITY_RELIABLE, DDS_MSECS(10));
   dds_qset_history(writer_qos, DDS_HISTORY_KEEP_LAST, 1);

@@ -222,6 +222,16 @@ DecodeError from_message(const handoff_lcm::joint_command_t& msg, int num_joints
 }
 
 void to_message(const TickTelemetry& telemetry, const CommandStats& stats, handoff_lcm::tick_telemetry_t* msg) {
+  to_message(telemetry, stats, GuardStats{}, msg);
+}
+
+void to_message(const TickTelemetry& telemetry, const CommandStats& stats, const GuardStats& guard,
+                handoff_lcm::tick_telemetry_t* msg) {
+  msg->commands_other_source = guard.commands_other_source;
+  msg->commands_out_of_order = guard.commands_out_of_order;
+  msg->commands_rate_limited = guard.commands_rate_limited;
+  msg->operator_refused = guard.operator_refused;
+  msg->states_refused = guard.states_refused;
   msg->utime = ns_to_utime(telemetry.time_ns);
   msg->tick = telemetry.tick;
   msg->mode = static_cast<int8_t>(telemetry.mode);
@@ -336,9 +346,11 @@ DecodeError from_message(const handoff_lcm::safety_event_t& msg, SafetyEvent* ev
   return DecodeError::kNone;
 }
 
-void to_message(const CommandVector& command, int64_t time_ns, int64_t seq, handoff_lcm::command_t* msg) {
+void to_message(const CommandVector& command, int64_t time_ns, int64_t seq, handoff_lcm::command_t* msg,
+                int64_t source) {
   msg->utime = ns_to_utime(time_ns);
   msg->seq = seq;
+  msg->source = source;
   std::copy(command.begin(), command.end(), msg->values);
 }
 

@@ -54,6 +54,8 @@ DecodeError from_message(const handoff_lcm::joint_command_t& msg, int num_joints
 
 // Telemetry carries the controller's command counters beside the tick record.
 void to_message(const TickTelemetry& telemetry, const CommandStats& stats, handoff_lcm::tick_telemetry_t* msg);
+void to_message(const TickTelemetry& telemetry, const CommandStats& stats, const GuardStats& guard,
+                handoff_lcm::tick_telemetry_t* msg);
 DecodeError from_message(const handoff_lcm::tick_telemetry_t& msg, TickTelemetry* telemetry, CommandStats* stats);
 
 void to_message(const SafetyEvent& event, handoff_lcm::safety_event_t* msg);
@@ -61,7 +63,8 @@ DecodeError from_message(const handoff_lcm::safety_event_t& msg, SafetyEvent* ev
 
 // Planner command: values are checked by the Controller (reject/clamp), so only the
 // wire format is validated here; non-finite values pass through to be rejected there.
-void to_message(const CommandVector& command, int64_t time_ns, int64_t seq, handoff_lcm::command_t* msg);
+void to_message(const CommandVector& command, int64_t time_ns, int64_t seq, handoff_lcm::command_t* msg,
+                int64_t source = 0);
 void from_message(const handoff_lcm::command_t& msg, CommandVector* command);
 
 bool parse_safety_mode(const std::string& text, SafetyMode* mode);

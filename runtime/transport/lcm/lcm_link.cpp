@@ -6,6 +6,66 @@
 
 namespace handoff::lcm_transport {
 
+namespace {
+
+bool parse_uint(const std::string& text, unsigned long max, unsigned long* out) {
+  if (text.empty() || text.size() > 10 || text.find_first_not_of("0123456789") != std::string::npos) return false;
+  *out = std::stoul(text);
+  return *out <= max;
+}
+
+}  // namespace
+
+std::string lcm_url_problem(const std::string& url) {
+  const size_t sep = url.find("://");
+  if (sep == std::string::npos) return "expected an LCM URL like udpm://239.255.76.67:7667?ttl=0";
+  const std::string scheme = url.substr(0, sep);
+  if (scheme == "memq" || scheme == "file" || scheme == "tcpq" || scheme == "mpudpm") return "";
+  if (scheme != "udpm") return "unknown LCM provider '" + scheme + "' (udpm, mpudpm, memq, file, tcpq)";
+  std::string rest = url.substr(sep + 3), options;
+  if (const size_t q = rest.find('?'); q != std::string::npos) {
+    options = rest.substr(q + 1);
+    rest = rest.substr(0, q);
+  }
+  if (!rest.empty()) {
+    const size_t colon = rest.find(':');
+    const std::string host = rest.substr(0, colon);
+    unsigned long octet[4] = {};
+    size_t start = 0;
+    for (int i = 0; i < 4; ++i) {
+      const size_t dot = i < 3 ? host.find('.', start) : host.size();
+      if (dot == std::string::npos || !parse_uint(host.substr(start, dot - start), 255, &octet[i])) {
+        return "'" + host + "' is not an IPv4 multicast address";
+      }
+      start = dot + 1;
+    }
+    if (start != host.size() + 1) return "'" + host + "' is not an IPv4 multicast address";
+    if (octet[0] < 224 || octet[0] > 239) return "'" + host + "' is not a multicast address (224.0.0.0/4)";
+    unsigned long port = 0;
+    if (colon != std::string::npos && (!parse_uint(rest.substr(colon + 1), 65535, &port) || port == 0)) {
+      return "port '" + rest.substr(colon + 1) + "' is not in 1..65535";
+    }
+  }
+  size_t start = 0;
+  while (start < options.size()) {
+    size_t amp = options.find('&', start);
+    if (amp == std::string::npos) amp = options.size();
+    const std::string option = options.substr(start, amp - start);
+    const size_t eq = option.find('=');
+    const std::string key = option.substr(0, eq), value = eq == std::string::npos ? "" : option.substr(eq + 1);
+    unsigned long number = 0;
+    if (key == "ttl") {
+      if (!parse_uint(value, 255, &number)) return "ttl '" + value + "' is not in 0..255";
+    } else if (key == "recv_buf_size") {
+      if (!parse_uint(value, 1ul << 30, &number)) return "recv_buf_size '" + value + "' is not a byte count";
+    } else if (key != "transmit_only") {
+      return "unknown udpm option '" + key + "' (ttl, recv_buf_size, transmit_only)";
+    }
+    start = amp + 1;
+  }
+  return "";
+}
+
 LcmTopics LcmTopics::load(const std::string& runtime_yaml_path) {
   namespace yf = yaml_fields;
   const YAML::Node root = yf::load_file(runtime_yaml_path);
@@ -119,7 +179,10 @@ void LcmLink::on_raw_command(const lcm::ReceiveBuffer* rbuf, const std::string& 
   ++self->stats_.commands;
   CommandVector command{};
   from_message(self->rx_command_, &command);
-  if (self->command_handler_) self->command_handler_(command, utime_to_ns(self->rx_command_.utime), self->rx_command_.seq);
+  if (self->command_handler_) {
+    self->command_handler_(command, CommandMeta{utime_to_ns(self->rx_command_.utime), self->rx_command_.seq,
+                                                self->rx_command_.source});
+  }
 }
 
 void LcmLink::on_raw_operator(const lcm::ReceiveBuffer* rbuf, const std::string& channel, LcmLink* self) {
@@ -132,6 +195,7 @@ void LcmLink::on_raw_operator(const lcm::ReceiveBuffer* rbuf, const std::string&
   OperatorMessage& message = self->operator_message_;
   message.time_ns = utime_to_ns(self->rx_operator_.utime);
   message.seq = self->rx_operator_.seq;
+  message.source = self->rx_operator_.source;
   message.request = self->rx_operator_.request;
   for (int i = 0; i < 6; ++i) message.args[i] = self->rx_operator_.args[i];
   if (self->operator_handler_) self->operator_handler_(message);
@@ -156,8 +220,8 @@ bool LcmLink::publish_joint_command(const JointCommand& command, int64_t tick) {
   return publish_encoded(topics_.joint_command, tx_joint_command_);
 }
 
-bool LcmLink::publish_telemetry(const TickTelemetry& telemetry, const CommandStats& stats) {
-  to_message(telemetry, stats, &tx_telemetry_);
+bool LcmLink::publish_telemetry(const TickTelemetry& telemetry, const CommandStats& stats, const GuardStats& guard) {
+  to_message(telemetry, stats, guard, &tx_telemetry_);
   return publish_encoded(topics_.telemetry, tx_telemetry_);
 }
 
@@ -176,16 +240,18 @@ bool LcmLink::publish_robot_state(const RobotState& state, const std::array<doub
   return publish_encoded(topics_.robot_state, tx_robot_state_);
 }
 
-bool LcmLink::publish_operator(const std::string& request, const std::array<double, 6>& args, int64_t time_ns) {
+bool LcmLink::publish_operator(const std::string& request, const std::array<double, 6>& args, int64_t time_ns,
+                               int64_t source, int64_t seq) {
   tx_operator_.utime = ns_to_utime(time_ns);
-  tx_operator_.seq = ++operator_seq_;
+  tx_operator_.seq = seq >= 0 ? seq : ++operator_seq_;
+  tx_operator_.source = source;
   tx_operator_.request = request;
   for (int i = 0; i < 6; ++i) tx_operator_.args[i] = args[i];
   return publish_encoded(topics_.operator_request, tx_operator_);
 }
 
-bool LcmLink::publish_command(const CommandVector& command, int64_t time_ns) {
-  to_message(command, time_ns, ++command_seq_, &tx_command_);
+bool LcmLink::publish_command(const CommandVector& command, int64_t time_ns, int64_t source, int64_t seq) {
+  to_message(command, time_ns, seq >= 0 ? seq : ++command_seq_, &tx_command_, source);
   return publish_encoded(topics_.command, tx_command_);
 }
 

@@ -38,6 +38,11 @@ struct LcmTopics {
   static LcmTopics load(const std::string& runtime_yaml_path);  // throws ConfigError
 };
 
+// "" when `url` is a well-formed LCM URL (udpm://239.x.y.z:port?ttl=N, memq://, file://,
+// tcpq://, mpudpm://), else what is wrong with it. Whether it can be opened (a multicast
+// route) is the link's constructor's to find out.
+std::string lcm_url_problem(const std::string& url);
+
 enum class LinkRole { kController, kRobot };
 
 struct LinkStats {
@@ -50,6 +55,7 @@ struct LinkStats {
 struct OperatorMessage {
   int64_t time_ns = 0;
   int64_t seq = 0;
+  int64_t source = 0;
   std::string request;
   std::array<double, 6> args{};
 };
@@ -59,7 +65,10 @@ class LcmLink {
   // `state` is the decoded message; `raw` gives the sim-only extras (ground truth).
   using RobotStateHandler = std::function<void(const RobotState& state, const handoff_lcm::robot_state_t& raw)>;
   using JointCommandHandler = std::function<void(const JointCommand& command)>;
-  using CommandHandler = std::function<void(const CommandVector& command, int64_t time_ns, int64_t seq)>;
+  struct CommandMeta {
+    int64_t time_ns = 0, seq = 0, source = 0;
+  };
+  using CommandHandler = std::function<void(const CommandVector& command, const CommandMeta& meta)>;
   using OperatorHandler = std::function<void(const OperatorMessage& message)>;
 
   // Throws TransportError when the URL cannot be opened (e.g. udpm without a route).
@@ -80,14 +89,16 @@ class LcmLink {
 
   // Controller side.
   bool publish_joint_command(const JointCommand& command, int64_t tick);
-  bool publish_telemetry(const TickTelemetry& telemetry, const CommandStats& stats);
+  bool publish_telemetry(const TickTelemetry& telemetry, const CommandStats& stats, const GuardStats& guard = {});
   bool publish_safety_event(const SafetyEvent& event);
   // Robot side. base_pos / base_lin_vel are the sim's ground truth (zeros on hardware).
   bool publish_robot_state(const RobotState& state, const std::array<double, 3>& base_pos,
                            const std::array<double, 3>& base_lin_vel);
   // Tools and tests.
-  bool publish_operator(const std::string& request, const std::array<double, 6>& args, int64_t time_ns);
-  bool publish_command(const CommandVector& command, int64_t time_ns);
+  // seq counts up per link from 1 unless given (>= 0: that seq, for tests of replays).
+  bool publish_operator(const std::string& request, const std::array<double, 6>& args, int64_t time_ns,
+                        int64_t source = 0, int64_t seq = -1);
+  bool publish_command(const CommandVector& command, int64_t time_ns, int64_t source = 0, int64_t seq = -1);
 
   const LinkStats& stats() const { return stats_; }
   const LcmTopics& topics() const { return topics_; }
