@@ -243,6 +243,17 @@ PYBIND11_MODULE(_runtime, m) {
              py::array_t<double, py::array::c_style | py::array::forcecast> command,
              py::array_t<double, py::array::c_style | py::array::forcecast> last_action) {
             const auto cmd = to_array<kCommandDim>(command, "command");
+            // build() reads num_actions values and every joint of the state: check, never overread.
+            const size_t actions = static_cast<size_t>(b.num_actions());
+            if (last_action.ndim() != 1 || static_cast<size_t>(last_action.size()) != actions) {
+              throw py::value_error("last_action must be a 1-D array of " + std::to_string(actions) +
+                                    " values, got shape of size " + std::to_string(last_action.size()));
+            }
+            const size_t joints = static_cast<size_t>(b.num_joints());
+            if (state.q.size() != joints || state.dq.size() != joints) {
+              throw py::value_error("state.q and state.dq must hold " + std::to_string(joints) + " joints, got " +
+                                    std::to_string(state.q.size()) + " and " + std::to_string(state.dq.size()));
+            }
             const auto& obs = b.build(state, cmd, last_action.data());
             return py::array_t<float>(obs.size(), obs.data());
           },

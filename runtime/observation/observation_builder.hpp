@@ -27,6 +27,7 @@ class ObservationBuilder {
   int frame_dim() const { return frame_dim_; }
   int total_dim() const { return frame_dim_ * history_length_; }
   int num_actions() const { return num_actions_; }
+  int num_joints() const { return num_joints_; }
   const std::vector<float>& observation() const { return output_; }
   // The newest frame (scaled and clipped), frame_dim values.
   const std::vector<float>& last_frame() const { return frame_; }
