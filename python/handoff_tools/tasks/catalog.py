@@ -72,8 +72,10 @@ def transport_scene(rng: np.random.Generator) -> TaskScene:
     return TaskScene("pick-transport-place", (
         table("table", 0.85, 0.0, TABLE_TOP),
         on(TABLE_TOP, 0.75 + j[0], -0.12 + j[1], "red_box", SMALL, RED, mass=0.6),
-        table("shelf", 3.4, 0.3, TABLE_TOP, half_xy=(0.2, 0.3), rgba=GREY),
-        on(TABLE_TOP, 3.25, 0.3, "blue_pad", PAD, BLUE),
+        # To the robot's left, so the walk turns away from the pick table instead of into it
+        # (the planner does not plan around obstacles).
+        table("shelf", 0.45, 2.9, TABLE_TOP, half_xy=(0.3, 0.2), rgba=GREY),
+        on(TABLE_TOP, 0.45, 2.8, "blue_pad", PAD, BLUE),
     ))
 
 
