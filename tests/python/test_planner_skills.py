@@ -117,6 +117,17 @@ def test_place_lowers_onto_the_surface_and_lets_go():
     assert rest.right == CFG.hold_right and rest.z == STAND and not rest.grip_right
 
 
+def test_place_of_an_object_hanging_below_the_palm_keeps_the_palm_that_much_higher():
+    spot = (0.30, -0.10, -0.12)
+    held = UpperBodyCommand(STAND, CFG.hold_left, (0.2, -0.154, 0.05), grip_right=True)
+    plain = _frames(PlaceSkill(Hand.RIGHT, PlaceTarget(spot, CUBE, STAND)), start=held)[Phase.LOWER].command
+    above = _frames(PlaceSkill(Hand.RIGHT, PlaceTarget(spot, CUBE, STAND, held_above_palm_m=-0.07)),
+                    start=held)[Phase.LOWER].command
+    # In the sighting's frame (a squat lowers the pelvis by STAND - z, as in the test above).
+    drop = (_palm(Hand.RIGHT, plain.right)[2] - (STAND - plain.z)) - (_palm(Hand.RIGHT, above.right)[2] - (STAND - above.z))
+    assert drop == pytest.approx(-0.07, abs=1e-6)      # hanging 7 cm below: the palm 7 cm higher
+
+
 def test_hand_off_sequence():
     start = UpperBodyCommand(STAND, CFG.hold_left, (0.2, -0.154, 0.05), grip_right=True)
     frames = keyframes(HandOffSkill(Hand.RIGHT, Hand.LEFT), start)
@@ -125,8 +136,10 @@ def test_hand_off_sequence():
     by_phase = {f.phase: f.command for f in frames}
     giver_palm = _palm(Hand.RIGHT, by_phase[Phase.RECEIVE].right)
     receiver_palm = _palm(Hand.LEFT, by_phase[Phase.RECEIVE].left)
-    np.testing.assert_allclose((giver_palm + receiver_palm) / 2, CFG.handoff_point, atol=1e-9)
-    assert receiver_palm[1] - giver_palm[1] == pytest.approx(CFG.handoff_gap_m)
+    np.testing.assert_allclose(giver_palm, CFG.handoff_point, atol=1e-9)
+    # From the top: straight above the giver's palm, clear of its collision capsule.
+    np.testing.assert_allclose(receiver_palm - giver_palm, [0.0, 0.0, CFG.handoff_above_m], atol=1e-9)
+    assert CFG.handoff_above_m >= 2 * 0.035
     grips = [(f.command.grip_left, f.command.grip_right) for f in frames]
     # never both open while the object is between them: receiver closes, then giver opens
     assert grips == [(False, True), (False, True), (True, True), (True, False), (True, False), (True, False)]

@@ -14,7 +14,8 @@ Per atomic task:
           the pick skill's phases; after `grasp` the hand must hold the object
   place   walk to the target (carry speed), re-perceive, the place skill's phases;
           after `release` the hand must be empty
-  hand_off  the hand-off skill in place; the receiver must hold it, the giver not
+  hand_off  step back from the table (the receiving hand rises in front of the body), the
+          hand-off skill; the receiver must hold it, the giver not
 An object that is not in view is searched for by turning in place (one full turn).
 Any PlannerError ends the plan: the robot is brought to a safe hold (zero velocity, arms
 to the hold pose, grippers kept as they are, so a held object is not dropped) and the
@@ -79,6 +80,9 @@ class RunnerConfig:
     raise_s: float = 1.0                # wrists up to the grasp height before the reach
     settle_s: float = 0.6               # standing still before a re-perception and a skill
     hold_s: float = 1.5                 # the safe hold's arm motion
+    back_off_m: float = 0.25            # stepped back before a hand-off: the free hand rises clear of the table
+    back_off_speed: float = 0.2
+    back_off_timeout_s: float = 6.0
     skill: sk.SkillConfig = field(default_factory=sk.SkillConfig)
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
 
@@ -105,7 +109,8 @@ class PlanRunner:
         self.done = False
         self.obs: Observation | None = None
         self.sightings: list = []       # (t, query, Sighting) for drawing
-        self.holding: dict[Hand, tuple[str, tuple]] = {}   # hand -> (object label, size) it picked
+        # hand -> (object label, size, its centre's height above the palm) of what the hand holds
+        self.holding: dict[Hand, tuple[str, tuple, float]] = {}
         self._gen: Iterator[Output] | None = None
 
     # -------------------------------------------------------------- the 50 Hz step
@@ -341,10 +346,13 @@ class PlanRunner:
         anchor = self._pose()
         self._end_phase()
         est = sighting.estimate
-        target = sk.ObjectTarget(tuple(est.centre), tuple(est.size), self.obs.base[2])
-        yield from self._raise_hands(task.hand, float(est.centre[2]))
+        grasp = np.array(est.centre, float)
+        low = self.cfg.skill.handoff_grasp_low_m if self._hands_off_next(task) else 0.0
+        grasp[2] -= low        # leave the top free for the hand that will take it
+        target = sk.ObjectTarget(tuple(grasp), tuple(est.size), self.obs.base[2])
+        yield from self._raise_hands(task.hand, float(grasp[2]))
         for h in _hands(task.hand):
-            self.holding[h] = (est.label, tuple(est.size))
+            self.holding[h] = (est.label, tuple(est.size), low)
         yield from self._skill(sk.PickSkill(task.hand, target), "pick",
                                {sk.Phase.GRASP: lambda: self._check_held(task.hand, est.label, True, "pick")},
                                anchor)
@@ -358,15 +366,35 @@ class PlanRunner:
         self._end_phase()
         est = sighting.estimate
         spot = (float(est.centre[0]), float(est.centre[1]), float(est.upper[2]))
-        name, size = self.holding.get(_hands(task.hand)[0], (task.object, (0.06, 0.06, 0.12)))
-        target = sk.PlaceTarget(spot, size, self.obs.base[2])
+        name, size, above_palm = self.holding.get(_hands(task.hand)[0], (task.object, (0.06, 0.06, 0.12), 0.0))
+        target = sk.PlaceTarget(spot, size, self.obs.base[2], held_above_palm_m=above_palm)
         yield from self._skill(sk.PlaceSkill(task.hand, target), "place",
                                {sk.Phase.RELEASE: lambda: self._check_held(task.hand, name, False, "place")},
                                anchor)
 
+    def _back_off(self, distance: float) -> Iterator[Output]:
+        """Walk straight back `distance` (odometry), e.g. away from the table before a hand-off."""
+        self._begin_phase("hand_off:back_off")
+        start, t0 = self._pose(), self.obs.t
+        while math.hypot(self.obs.base[0] - start.x, self.obs.base[1] - start.y) < distance:
+            if self.obs.t - t0 > self.cfg.back_off_timeout_s:
+                raise RunnerError(f"could not step back {distance:.2f} m within {self.cfg.back_off_timeout_s:.0f} s")
+            yield self._out(vx=-self.cfg.back_off_speed)
+        yield from self._settle(self.cfg.settle_s)
+        self._end_phase()
+
+    def _hands_off_next(self, task: Pick) -> bool:
+        """Whether the task after this pick hands the object over from the picking hand."""
+        tasks = self.plan.tasks
+        i = next(k for k, t in enumerate(tasks) if t is task)
+        nxt = tasks[i + 1] if i + 1 < len(tasks) else None
+        return isinstance(nxt, HandOff) and nxt.from_hand is task.hand
+
     def _hand_off(self, task: HandOff) -> Iterator[Output]:
-        name, size = self.holding.pop(task.from_hand, (task.object, (0.06, 0.06, 0.12)))
-        self.holding[task.to_hand] = (name, size)
+        name, size, above_giver = self.holding.pop(task.from_hand, (task.object, (0.06, 0.06, 0.12), 0.0))
+        # The receiver takes it from the top: the object's centre ends below its palm.
+        self.holding[task.to_hand] = (name, size, above_giver - self.cfg.skill.handoff_above_m)
+        yield from self._back_off(self.cfg.back_off_m)
         yield from self._skill(sk.HandOffSkill(task.from_hand, task.to_hand), "hand_off", {
             sk.Phase.GRASP: lambda: self._check_held(task.to_hand, name, True, "hand-off"),
             sk.Phase.RELEASE: lambda: self._check_held(task.from_hand, name, False, "hand-off")})

@@ -91,8 +91,15 @@ class SkillConfig:
     carry_left: Vec3 = (0.28, 0.16, 0.05)          # carried object's centre (a palm point), elbows bent
     carry_right: Vec3 = (0.28, -0.16, 0.05)
     carry_both: Vec3 = (0.28, 0.0, 0.05)           # one object in both hands, in front of the belly
-    handoff_point: Vec3 = (0.26, 0.0, 0.10)        # the object's centre during a hand-off
-    handoff_gap_m: float = 0.05                    # the two palms' distance across the object
+    handoff_point: Vec3 = (0.26, 0.0, 0.18)        # the giver's palm (the held object) during a hand-off
+    # The receiver's palm this far above the giver's: it takes the object from the top, so the
+    # object hangs below it and can be set down without the hand meeting the surface. Side by
+    # side the two hands' collision capsules (3.5 cm radius each) keep the palms >= 7 cm apart,
+    # too far for the receiving hand to touch a 6 cm box the giver holds at its palm. Stacked,
+    # 9.5 cm leaves room for tracking error; the giver grasps low (`handoff_grasp_low_m`) so the
+    # object's top stands within the receiver's reach.
+    handoff_above_m: float = 0.095
+    handoff_grasp_low_m: float = 0.03             # a pick before a hand-off: the palm this far below the centre
     pregrasp_m: float = 0.08
     lift_m: float = 0.08
     clearance_m: float = 0.05                      # above the place spot before lowering
@@ -135,6 +142,7 @@ class PlaceTarget:
     object_size: Vec3
     pelvis_z: float
     release_above_m: float = 0.01
+    held_above_palm_m: float = 0.0     # the object's centre above the palm (hanging below it: < 0)
 
 
 @dataclass(frozen=True)
@@ -244,7 +252,7 @@ def pick_keyframes(skill: PickSkill, start: UpperBodyCommand, cfg: SkillConfig) 
 def place_keyframes(skill: PlaceSkill, start: UpperBodyCommand, cfg: SkillConfig) -> list[Keyframe]:
     t = skill.target
     spot, size = np.asarray(t.spot, float), np.asarray(t.object_size, float)
-    centre = spot + [0.0, 0.0, size[2] / 2.0 + t.release_above_m]
+    centre = spot + [0.0, 0.0, size[2] / 2.0 + t.release_above_m - t.held_above_palm_m]
     palms = _palms_at(skill.hand, centre, size, cfg)
     clear = _clear(palms, skill.hand, cfg)
     frames, base, dz = _squat(palms, clear, t.pelvis_z, start, cfg, "place")
@@ -267,10 +275,8 @@ def hand_off_keyframes(skill: HandOffSkill, start: UpperBodyCommand, cfg: SkillC
     giver, receiver = skill.from_hand, skill.to_hand
     if Hand.BOTH in (giver, receiver) or giver is receiver:
         raise SkillError(f"hand_off needs two different single hands, got {giver.value} -> {receiver.value}")
-    centre = np.asarray(cfg.handoff_point, float)
-    toward_giver = np.array([0.0, 1.0 if giver is Hand.LEFT else -1.0, 0.0])
-    half = cfg.handoff_gap_m / 2.0
-    giver_palm, receiver_palm = centre + half * toward_giver, centre - half * toward_giver
+    giver_palm = np.asarray(cfg.handoff_point, float)
+    receiver_palm = giver_palm + [0.0, 0.0, cfg.handoff_above_m]
     d = cfg.durations
     base = replace(start, z=cfg.arm.stand_z)
     meet = _place_hands(base, {giver: giver_palm}, 0.0, True, cfg, "hand-off meet")
