@@ -17,10 +17,10 @@ import json
 import sys
 from pathlib import Path
 
-from handoff_tools import REPO_ROOT
 from handoff_tools.errors import HandoffError
+from handoff_tools.paths import REPO_ROOT, ROBOT_YAML
 
-DEFAULT_ROBOT = REPO_ROOT / "config" / "robots" / "g1_29dof.yaml"
+DEFAULT_ROBOT = ROBOT_YAML
 
 
 def _fmt_list(values, digits: int = 4) -> str:
