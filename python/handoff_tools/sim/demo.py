@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from handoff_tools import REPO_ROOT
+from handoff_tools.paths import REPO_ROOT
 from handoff_tools.sim.run import (SimInterrupted, add_netns_argument, assert_private_network, check_binaries,
                                    run_in_private_netns, stop_on_signals)
 

@@ -43,9 +43,10 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
 
-from handoff_tools import CONFIG_DIR, REPO_ROOT
+from handoff_tools.config_fields import load_yaml
+from handoff_tools.errors import HandoffError
+from handoff_tools.paths import CONFIG_DIR, REPO_ROOT
 from handoff_tools.policy.contract import ContractError, PolicyContract, load_contract
 from handoff_tools.policy.registry import resolve_policy
 from handoff_tools.robot.config import ConfigError, RobotConfig, load_robot
@@ -68,12 +69,15 @@ FIRST_STATE_TIMEOUT_S = 20.0     # wall time to wait for the bridge's first stat
 STALL_TIMEOUT_S = 5.0            # wall time without a new state -> error
 POLICY_START_MARGIN_S = 10.0     # sim time beyond the stand-up duration to reach POLICY
 STOP_TIMEOUT_S = 5.0
+# The id `handoff sim` sends as command_t / operator_t `source`: fixed, so lockstep logs replay
+# bit for bit (another planner on the same LCM picks its own).
+SESSION_SOURCE_ID = 0x68616E646F6666     # "handoff"
 START_RESEND_TICKS = 50         # lockstep: telemetry ticks still PASSIVE after a start -> send again
 LOCKSTEP_DAMP_TICKS = 20         # damped states answered at the end of a lockstep run
 NETNS_CHOICES = ("private", "host", "inside")
 
 
-class SimError(RuntimeError):
+class SimError(HandoffError, RuntimeError):
     """A sim session that could not start or ended badly; the message says why."""
 
 
@@ -101,11 +105,15 @@ def die_with_parent(parent_pid: int | None = None) -> None:
 def stop_on_signals():
     """SIGTERM/SIGHUP (what `timeout`, CI and a closed terminal send) unwind like Ctrl-C, so the
     session's `finally` damps and stops the children and closes the log."""
+    fired = []
+
     def handler(signum, frame):
         # One unwinding only: a process-group signal and the netns parent's forwarded copy
-        # both arrive, and a second exception would cut the clean-up short.
+        # both arrive, and a second exception (or, later, the default action) would cut the
+        # clean-up short; after the first the process is on its way out and ignores them.
         for sig in previous:
             signal.signal(sig, signal.SIG_IGN)
+        fired.append(signum)
         raise SimInterrupted(signum)
 
     previous = {sig: signal.getsignal(sig) for sig in (signal.SIGTERM, signal.SIGHUP)}
@@ -114,8 +122,9 @@ def stop_on_signals():
     try:
         yield
     finally:
-        for sig, old in previous.items():
-            signal.signal(sig, old)
+        if not fired:
+            for sig, old in previous.items():
+                signal.signal(sig, old)
 
 
 @dataclass
@@ -197,9 +206,12 @@ def prepare(options: SimOptions) -> PreparedSim:
     if options.transport == "dds" and Path(options.runtime_config) == DEFAULT_RUNTIME_CONFIG:
         options.runtime_config = str(DDS_RUNTIME_CONFIG)
     runtime_config_path = Path(options.runtime_config)
-    if not runtime_config_path.is_file():
+    if not runtime_config_path.exists():
         raise SimError(f"runtime config not found: {runtime_config_path}")
-    runtime_config = yaml.safe_load(runtime_config_path.read_text()) or {}
+    try:
+        runtime_config = load_yaml(runtime_config_path) or {}
+    except ConfigError as exc:
+        raise SimError(str(exc)) from exc
     kind = str((runtime_config.get("transport") or {}).get("kind", "lcm"))
     if kind != options.transport:
         raise SimError(f"--transport {options.transport}: {runtime_config_path} has transport.kind {kind!r}")
@@ -278,13 +290,15 @@ def run_in_private_netns(argv: list[str]) -> int:
                              preexec_fn=functools.partial(die_with_parent, os.getpid()))
 
     def forward(signum, frame):
-        child.send_signal(signum)
+        if child.poll() is None:
+            child.send_signal(signum)
 
     previous = {sig: signal.signal(sig, forward) for sig in (signal.SIGTERM, signal.SIGHUP)}
     try:
         while True:
             try:
-                return child.wait()
+                rc = child.wait()
+                return 128 - rc if rc < 0 else rc     # killed by a signal: the shell's 128 + N
             except KeyboardInterrupt:      # Ctrl-C reached the inner session too; let it finish
                 continue
     finally:
@@ -336,7 +350,11 @@ class SimSession:
         self.policy_start_t: float | None = None
         self.telemetry_tick = -1
         self.pending_states: collections.deque = collections.deque()
-        self.seq = 0
+        # This session's planner and operator identity on LCM; the runtime locks onto one
+        # command source, and each message kind counts its own sequence.
+        self.source_id = SESSION_SOURCE_ID
+        self.command_seq = 0
+        self.operator_seq = 0
         self.stand_up_s = float((self.p.runtime_config.get("controller") or {}).get("stand_up_duration_s", 2.0))
 
     # -- processes
@@ -428,18 +446,20 @@ class SimSession:
     def _publish_command(self, values, utime: int) -> None:
         msg = self.types.command_t()
         msg.utime = utime   # the sim clock: same base as the log
-        msg.seq = self.seq
+        msg.seq = self.command_seq
+        msg.source = self.source_id
         msg.values = [float(v) for v in values]
-        self.seq += 1
+        self.command_seq += 1
         self.lc.publish(self.p.topics.command, msg.encode())
 
     def _publish_operator(self, request: str, utime: int, args=()) -> None:
         msg = self.types.operator_t()
         msg.utime = utime
-        msg.seq = self.seq
+        msg.seq = self.operator_seq
+        msg.source = self.source_id
         msg.request = request
         msg.args = [float(a) for a in args] + [0.0] * (6 - len(args))
-        self.seq += 1
+        self.operator_seq += 1
         self.lc.publish(self.p.topics.operator, msg.encode())
 
     def run(self) -> dict | None:

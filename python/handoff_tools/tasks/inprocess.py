@@ -7,7 +7,8 @@ from __future__ import annotations
 import numpy as np
 
 from handoff_tools.planner.runner import Observation, Output
-from handoff_tools.tasks.trial import object_states, yaw_from_quat
+from handoff_tools.geometry import yaw_from_quat
+from handoff_tools.tasks.trial import object_states
 
 # The bridge's band levelling (MujocoSimOptions), so stand-up matches `handoff sim`.
 BAND_LEVEL = (300.0, 30.0)

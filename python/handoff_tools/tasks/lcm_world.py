@@ -25,7 +25,7 @@ import numpy as np
 from handoff_tools.planner.runner import PERIOD_S, Observation, Output
 from handoff_tools.sim.run import SimError, SimOptions, SimSession, prepare
 from handoff_tools.tasks.catalog import ObjectState
-from handoff_tools.tasks.trial import yaw_from_quat
+from handoff_tools.geometry import yaw_from_quat
 
 GRIPPER_TOPIC = "HANDOFF_GRIPPER"          # the bridge's --gripper-topic default
 OBJECTS_TOPIC = "HANDOFF_SIM_OBJECTS"      # the bridge's --objects-topic default

@@ -9,13 +9,13 @@ C++ episode stepper; tasks/lcm_world.py talks to handoff-runtime and the bridge 
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 
+from handoff_tools.config_fields import load_yaml
 from handoff_tools.planner import skills as sk
 from handoff_tools.planner.arm_reach import ArmModel
 from handoff_tools.planner.errors import PlannerError
@@ -44,11 +44,9 @@ class World(Protocol):
 def stance_range(policy: str) -> tuple[float, float]:
     """The controller's root-height range: the contract's `stance` section when it is enabled,
     else the nominal height only (a controller without a stance holds just that)."""
-    import yaml
-
     from handoff_tools.policy.registry import resolve_policy
 
-    raw = yaml.safe_load(open(resolve_policy(policy))) or {}
+    raw = load_yaml(resolve_policy(policy)) or {}
     stance = raw.get("stance") or {}
     if stance.get("enabled") and "min_height" in stance:
         return float(stance["min_height"]), max(STAND_Z, float(stance.get("max_height", STAND_Z)))
@@ -182,11 +180,6 @@ def _phase_marker(name: str, t: float):
 def _finish(result: TrialResult, wall: float) -> TrialResult:
     result.wall_time_s = time.monotonic() - wall
     return result
-
-
-def yaw_from_quat(q) -> float:
-    w, x, y, z = (float(v) for v in q)
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 def object_states(model, qpos_now: np.ndarray, qpos_before: np.ndarray, dt: float, held: tuple[str, str],
