@@ -131,21 +131,34 @@ def test_place_of_an_object_hanging_below_the_palm_keeps_the_palm_that_much_high
 def test_hand_off_sequence():
     start = UpperBodyCommand(STAND, CFG.hold_left, (0.2, -0.154, 0.05), grip_right=True)
     frames = keyframes(HandOffSkill(Hand.RIGHT, Hand.LEFT), start)
-    assert [f.phase for f in frames] == [Phase.MEET, Phase.RECEIVE, Phase.GRASP, Phase.RELEASE, Phase.RETREAT,
-                                         Phase.CARRY]
+    assert [f.phase for f in frames] == [Phase.MEET, Phase.PRESENT, Phase.RECEIVE, Phase.GRASP, Phase.RELEASE,
+                                         Phase.RETREAT, Phase.CARRY]
     by_phase = {f.phase: f.command for f in frames}
+    # The receiver rises first (the giver keeps its carry pose), waiting above and outside.
+    assert by_phase[Phase.MEET].right == start.right
     giver_palm = _palm(Hand.RIGHT, by_phase[Phase.RECEIVE].right)
     receiver_palm = _palm(Hand.LEFT, by_phase[Phase.RECEIVE].left)
     np.testing.assert_allclose(giver_palm, CFG.handoff_point, atol=1e-9)
+    waiting = _palm(Hand.LEFT, by_phase[Phase.MEET].left)
+    np.testing.assert_allclose(waiting - receiver_palm, [0.0, CFG.handoff_pre_out_m, CFG.handoff_pre_up_m], atol=1e-9)
     # From the top: straight above the giver's palm, clear of its collision capsule.
     np.testing.assert_allclose(receiver_palm - giver_palm, [0.0, 0.0, CFG.handoff_above_m], atol=1e-9)
     assert CFG.handoff_above_m >= 2 * 0.035
     grips = [(f.command.grip_left, f.command.grip_right) for f in frames]
     # never both open while the object is between them: receiver closes, then giver opens
-    assert grips == [(False, True), (False, True), (True, True), (True, False), (True, False), (True, False)]
+    assert grips == [(False, True), (False, True), (False, True), (True, True), (True, False), (True, False),
+                     (True, False)]
     assert by_phase[Phase.RETREAT].right == CFG.hold_right
     with pytest.raises(SkillError, match="two different single hands"):
         keyframes(HandOffSkill(Hand.LEFT, Hand.LEFT))
+
+
+def test_hand_off_at_a_given_point():
+    point = (0.26, -0.04, 0.04)
+    frames = {f.phase: f.command for f in keyframes(HandOffSkill(Hand.RIGHT, Hand.LEFT, point))}
+    np.testing.assert_allclose(_palm(Hand.RIGHT, frames[Phase.PRESENT].right), point, atol=1e-9)
+    np.testing.assert_allclose(_palm(Hand.LEFT, frames[Phase.RECEIVE].left),
+                               np.add(point, [0.0, 0.0, CFG.handoff_above_m]), atol=1e-9)
 
 
 def test_command_at_interpolates_between_keyframes():

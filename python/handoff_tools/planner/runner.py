@@ -78,11 +78,31 @@ class RunnerConfig:
     scan_look_period_s: float = 1.0
     min_speed: float = 0.15             # walking commands are at least this (m/s, rad/s)
     raise_s: float = 1.0                # wrists up to the grasp height before the reach
+    # The wrists are raised this much farther back than the grasp stand-off, then the robot
+    # steps in: a hand rising at the grasp stand-off meets the underside of the table's edge
+    # (the hanging hand reaches ~0.28 m ahead of the pelvis, the edge is ~0.2 m ahead).
+    raise_back_m: float = 0.15
+    raise_above_m: float = 0.02         # and this much above the grasp height: clear of the table top
+    step_in_timeout_s: float = 8.0
+    step_in_accept_m: float = 0.12      # still this far from the grasp stand-off after the timeout: go on
     settle_s: float = 0.6               # standing still before a re-perception and a skill
     hold_s: float = 1.5                 # the safe hold's arm motion
     back_off_m: float = 0.25            # stepped back before a hand-off: the free hand rises clear of the table
     back_off_speed: float = 0.2
     back_off_timeout_s: float = 6.0
+    # Hand-off: the receiving palm is servoed, on the measured joint angles, to `handoff_clear_m`
+    # above the top of the object the giver holds (its place in the giver's hand is known from
+    # the pick). The command carries no hand orientation, so an open-loop wrist target leaves
+    # the palm several cm from where the wrist correction puts it; the grasp needs 5 cm.
+    handoff_clear_m: float = 0.015
+    # The giver's palm during the hand-off: low in front of the giver's side, where both arms
+    # track their targets within a cm standing (higher, at the chest, the receiving arm
+    # folds against its elbow limit and the two arms shove each other).
+    handoff_point: tuple[float, float, float] = (0.26, -0.04, 0.04)
+    handoff_gain: float = 0.02          # integral gain per 0.02 s step (the arm lags ~0.3 s: keep it slow)
+    handoff_max_correction_m: float = 0.05
+    handoff_tolerance_m: float = 0.015
+    handoff_servo_timeout_s: float = 3.0
     skill: sk.SkillConfig = field(default_factory=sk.SkillConfig)
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
 
@@ -92,6 +112,42 @@ class PhaseRecord:
     name: str
     start_s: float
     end_s: float | None = None
+
+
+class PalmKinematics:
+    """Palm poses (position, rotation) in the pelvis frame from the measured joint angles: a
+    private MjData of the world's model, as the camera chain; proprioception only."""
+
+    SITES = {Hand.LEFT: "left_palm", Hand.RIGHT: "right_palm"}
+
+    def __init__(self, model, pelvis_body: str = "pelvis"):
+        import mujoco
+
+        self._mujoco, self.model = mujoco, model
+        self._data = mujoco.MjData(model)
+        self._pelvis = model.body(pelvis_body).id
+        self._sites = {h: model.site(n).id for h, n in self.SITES.items()}
+        self._hinges = {model.joint(j).name: model.jnt_qposadr[j] for j in range(model.njnt)
+                        if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE}
+
+    def palms(self, joint_pos: dict[str, float]) -> dict[Hand, tuple[np.ndarray, np.ndarray]]:
+        d = self._data
+        d.qpos[:] = self.model.qpos0
+        for name, angle in joint_pos.items():
+            if name in self._hinges:
+                d.qpos[self._hinges[name]] = angle
+        self._mujoco.mj_kinematics(self.model, d)
+        rp, pp = d.xmat[self._pelvis].reshape(3, 3), d.xpos[self._pelvis]
+        return {h: (rp.T @ (d.site_xpos[i] - pp), rp.T @ d.site_xmat[i].reshape(3, 3))
+                for h, i in self._sites.items()}
+
+
+@dataclass(frozen=True)
+class InHand:
+    """Where a held object sits in the holding hand's palm frame: its centre and its up axis."""
+    centre: np.ndarray
+    up: np.ndarray
+    size: tuple
 
 
 class PlanRunner:
@@ -111,6 +167,8 @@ class PlanRunner:
         self.sightings: list = []       # (t, query, Sighting) for drawing
         # hand -> (object label, size, its centre's height above the palm) of what the hand holds
         self.holding: dict[Hand, tuple[str, tuple, float]] = {}
+        self.in_hand: dict[Hand, InHand] = {}
+        self._fk: PalmKinematics | None = None
         self._gen: Iterator[Output] | None = None
 
     # -------------------------------------------------------------- the 50 Hz step
@@ -226,10 +284,11 @@ class PlanRunner:
         for _ in range(max(1, int(round(seconds / PERIOD_S)))):
             yield self._out()
 
-    def _walk_to(self, query: str, stand_off: float, lateral: float, phase: str) -> Iterator[Output]:
+    def _walk_to(self, query: str, stand_off: float, lateral: float, phase: str,
+                 step: str = "walk", timeout_s: float | None = None, accept_m: float = 0.0) -> Iterator[Output]:
         """Walk until `query` is `stand_off` ahead and `lateral` to the left (pelvis frame), facing
         the direction it was first seen in (fixed in the world, so re-perception moves only the point)."""
-        self._begin_phase(f"{phase}:walk")
+        self._begin_phase(f"{phase}:{step}")
         found = yield from self._find(query)
         _, world = found
         here = self._pose()
@@ -253,8 +312,11 @@ class PlanRunner:
             out = tracker.update(Waypoint(float(aim[0]), float(aim[1]), wrap_angle(heading - pose.yaw)))
             if out.arrived:
                 break
-            if self.obs.t - start > self.cfg.walk_timeout_s:
-                raise RunnerError(f"could not reach '{query}' within {self.cfg.walk_timeout_s:.0f} s "
+            limit = self.cfg.walk_timeout_s if timeout_s is None else timeout_s
+            if self.obs.t - start > limit:
+                if out.position_error <= accept_m:
+                    break       # close enough: the skill re-perceives and plans from where it stands
+                raise RunnerError(f"could not reach '{query}' within {limit:.0f} s "
                                   f"({out.position_error:.2f} m away)")
             yield self._out(*self._above_gate(out))
         yield from self._settle(self.cfg.settle_s)
@@ -306,12 +368,20 @@ class PlanRunner:
             out = out.with_hand(hand, (float(xy[0]), float(xy[1]), float(w[2])))
         return out
 
-    def _raise_hands(self, hand: Hand, height: float) -> Iterator[Output]:
+    def _squat_depth(self, hand: Hand, height: float, size) -> float:
+        """How far the pick will lower the pelvis for an object at pelvis-frame `height`, as if
+        it already stood at the grasp spot (the robot is still farther back)."""
+        y = self._side_offset(hand)
+        target = sk.ObjectTarget((self.cfg.grasp_distance_m, -y, height), tuple(size), self.obs.base[2])
+        frames = sk.keyframes(sk.PickSkill(hand, target), self.upper, self.cfg.skill)
+        return max(0.0, self.upper.z - frames[0].command.z) if frames[0].phase is sk.Phase.SQUAT else 0.0
+
+    def _raise_hands(self, hand: Hand, height: float, free_too: bool = False) -> Iterator[Output]:
         """Lift the acting wrists to the grasp height close to the body before reaching forward,
         so the hand does not sweep into the front of the table the object stands on."""
         self._begin_phase("pick:raise")
         start, target = self.upper, self.upper
-        for h in _hands(hand):
+        for h in (Hand.LEFT, Hand.RIGHT) if free_too else _hands(hand):
             hold = self.cfg.skill.hold(h)
             target = target.with_hand(h, (float(hold[0]), float(hold[1]), height))
         steps = int(round(self.cfg.raise_s / PERIOD_S))
@@ -321,6 +391,27 @@ class PlanRunner:
                                              sk._blend(start.right, target.right, s), *self.grips)
             yield self._out()
         self._end_phase()
+
+    def _palms(self) -> dict[Hand, tuple[np.ndarray, np.ndarray]]:
+        if self._fk is None:
+            self._fk = PalmKinematics(self.perception.chain.model)
+        return self._fk.palms(joint_map(self.joint_names, self.obs.q))
+
+    def _record_in_hand(self, hand: Hand, centre_at_sighting: np.ndarray, size, anchor: Pose2D,
+                        pelvis_z: float) -> None:
+        """The object's centre (perceived before the grasp, carried into the pelvis frame now)
+        in the palm frame of the hand that just grasped it; the object stood upright."""
+        back = anchor.inverse().compose(self._pose()).inverse()
+        xy = back.apply(np.asarray(centre_at_sighting[:2], float))
+        centre = np.array([xy[0], xy[1], centre_at_sighting[2] + pelvis_z - self.obs.base[2]])
+        palm, rot = self._palms()[hand]
+        self.in_hand[hand] = InHand(rot.T @ (centre - palm), rot.T @ np.array([0.0, 0.0, 1.0]), tuple(size))
+
+    def _held_object(self, hand: Hand, palms) -> tuple[np.ndarray, np.ndarray]:
+        """(centre, up axis) in the pelvis frame now of what `hand` holds."""
+        held = self.in_hand[hand]
+        palm, rot = palms[hand]
+        return palm + rot @ held.centre, rot @ held.up
 
     def _hand_indices(self, hand: Hand) -> list[int]:
         return [0, 1] if hand is Hand.BOTH else [0 if hand is Hand.LEFT else 1]
@@ -339,7 +430,25 @@ class PlanRunner:
         return {Hand.LEFT: -1.0, Hand.RIGHT: 1.0, Hand.BOTH: 0.0}[hand] * self.cfg.grasp_offset_y_m
 
     def _pick(self, task: Pick) -> Iterator[Output]:
-        yield from self._walk_to(task.object, self.cfg.grasp_distance_m, self._side_offset(task.hand), "pick")
+        side = self._side_offset(task.hand)
+        low = self.cfg.skill.handoff_grasp_low_m if self._hands_off_next(task) else 0.0
+        if self.cfg.raise_back_m > 0.0:
+            yield from self._walk_to(task.object, self.cfg.grasp_distance_m + self.cfg.raise_back_m, side, "pick")
+            self._begin_phase("pick:perceive")
+            found = yield from self._find(task.object)
+            self._end_phase()
+            est = found[0].estimate
+            height = float(est.centre[2]) - low + self.cfg.raise_above_m
+            # A squat lowers the wrists with the pelvis: raise them that much higher, the free
+            # hand too, so that squatting does not put them on the table top or the hips.
+            dz = self._squat_depth(task.hand, height, est.size)
+            yield from self._raise_hands(task.hand, height + dz, free_too=dz > 0.0)
+        if self.cfg.raise_back_m > 0.0:
+            # With raised hands the last centimetres can stall against the table's edge.
+            yield from self._walk_to(task.object, self.cfg.grasp_distance_m, side, "pick", "step_in",
+                                     self.cfg.step_in_timeout_s, self.cfg.step_in_accept_m)
+        else:
+            yield from self._walk_to(task.object, self.cfg.grasp_distance_m, side, "pick")
         self._begin_phase("pick:perceive")
         found = yield from self._find(task.object)
         sighting, _ = found
@@ -347,15 +456,20 @@ class PlanRunner:
         self._end_phase()
         est = sighting.estimate
         grasp = np.array(est.centre, float)
-        low = self.cfg.skill.handoff_grasp_low_m if self._hands_off_next(task) else 0.0
         grasp[2] -= low        # leave the top free for the hand that will take it
         target = sk.ObjectTarget(tuple(grasp), tuple(est.size), self.obs.base[2])
-        yield from self._raise_hands(task.hand, float(grasp[2]))
+        if self.cfg.raise_back_m <= 0.0:
+            yield from self._raise_hands(task.hand, float(grasp[2]))
         for h in _hands(task.hand):
             self.holding[h] = (est.label, tuple(est.size), low)
-        yield from self._skill(sk.PickSkill(task.hand, target), "pick",
-                               {sk.Phase.GRASP: lambda: self._check_held(task.hand, est.label, True, "pick")},
-                               anchor)
+        pelvis_z = self.obs.base[2]
+
+        def grasped() -> None:
+            self._check_held(task.hand, est.label, True, "pick")
+            if task.hand is not Hand.BOTH:
+                self._record_in_hand(task.hand, np.asarray(est.centre, float), est.size, anchor, pelvis_z)
+
+        yield from self._skill(sk.PickSkill(task.hand, target), "pick", {sk.Phase.GRASP: grasped}, anchor)
 
     def _place(self, task: Place) -> Iterator[Output]:
         yield from self._walk_to(task.target, self.cfg.place_distance_m, self._side_offset(task.hand), "place")
@@ -391,13 +505,91 @@ class PlanRunner:
         return isinstance(nxt, HandOff) and nxt.from_hand is task.hand
 
     def _hand_off(self, task: HandOff) -> Iterator[Output]:
-        name, size, above_giver = self.holding.pop(task.from_hand, (task.object, (0.06, 0.06, 0.12), 0.0))
-        # The receiver takes it from the top: the object's centre ends below its palm.
-        self.holding[task.to_hand] = (name, size, above_giver - self.cfg.skill.handoff_above_m)
+        giver, receiver = task.from_hand, task.to_hand
+        name, size, _ = self.holding.pop(giver, (task.object, (0.06, 0.06, 0.12), 0.0))
+        if giver not in self.in_hand:
+            raise RunnerError(f"hand-off: the {giver.value} hand holds no object it picked")
         yield from self._back_off(self.cfg.back_off_m)
-        yield from self._skill(sk.HandOffSkill(task.from_hand, task.to_hand), "hand_off", {
-            sk.Phase.GRASP: lambda: self._check_held(task.to_hand, name, True, "hand-off"),
-            sk.Phase.RELEASE: lambda: self._check_held(task.from_hand, name, False, "hand-off")})
+        point = np.array(self.cfg.handoff_point) * [1.0, 1.0 if giver is Hand.RIGHT else -1.0, 1.0]
+        skill = sk.HandOffSkill(giver, receiver, tuple(float(v) for v in point))
+        frames = {f.phase: f for f in sk.keyframes(skill, self.upper, self.cfg.skill)}
+        for phase in (sk.Phase.MEET, sk.Phase.PRESENT):
+            yield from self._play("hand_off", phase, frames[phase].duration_s, frames[phase].command)
+        # The receiver comes over the object from where it waited, servoed on its palm.
+        pre = frames[sk.Phase.MEET].command.wrist(receiver) - frames[sk.Phase.RECEIVE].command.wrist(receiver)
+        yield from self._receive(giver, receiver, pre, frames[sk.Phase.RECEIVE].duration_s,
+                                 frames[sk.Phase.GRASP].duration_s, name)
+        palms = self._palms()
+        centre, _ = self._held_object(giver, palms)
+        palm, rot = palms[receiver]
+        self.in_hand[receiver] = InHand(rot.T @ (centre - palm), rot.T @ self._held_object(giver, palms)[1], size)
+        # The receiver holds it from the top: its centre hangs below the palm (for the place).
+        self.holding[receiver] = (name, size, float(centre[2] - palm[2]))
+        del self.in_hand[giver]
+        self.grips[0 if giver is Hand.LEFT else 1] = False
+        self.upper = self.upper.with_hand(giver, grip=False)
+        yield from self._play("hand_off", sk.Phase.RELEASE, frames[sk.Phase.RELEASE].duration_s, self.upper)
+        self._check_held(giver, name, False, "hand-off")
+        yield from self._play("hand_off", sk.Phase.RETREAT, frames[sk.Phase.RETREAT].duration_s,
+                              self.upper.with_hand(giver, self.cfg.skill.hold(giver)))
+        carry = self.cfg.skill.carry(receiver) - [0.0, 0.0, self.holding[receiver][2]]
+        yield from self._play("hand_off", sk.Phase.CARRY, frames[sk.Phase.CARRY].duration_s,
+                              self.upper.with_hand(receiver, self.cfg.skill.arm.wrist_for_palm(receiver, carry)))
+
+    def _play(self, name: str, phase: sk.Phase, duration: float, target: sk.UpperBodyCommand) -> Iterator[Output]:
+        """Move from the current command to `target` (min-jerk); grippers take the target's at once."""
+        self._begin_phase(f"{name}:{phase.value}")
+        start = self.upper
+        self.grips = [target.grip_left, target.grip_right]
+        steps = max(1, int(round(duration / PERIOD_S)))
+        for k in range(1, steps + 1):
+            s = sk.min_jerk(k / steps)
+            self.upper = sk.UpperBodyCommand(start.z + s * (target.z - start.z), sk._blend(start.left, target.left, s),
+                                             sk._blend(start.right, target.right, s), *self.grips)
+            yield self._out()
+        self._end_phase()
+
+    def _receive(self, giver: Hand, receiver: Hand, pre: np.ndarray, receive_s: float, grasp_s: float,
+                 name: str) -> Iterator[Output]:
+        """Servo the receiving palm to just above the held object's top (from `pre`, the meet's
+        offset, to none over `receive_s`), then close it there and wait for the grasp."""
+        cfg = self.cfg
+        arm = cfg.skill.arm
+        corr = np.zeros(3)
+        r = 0 if receiver is Hand.LEFT else 1
+        self._begin_phase("hand_off:receive")
+        ramp = max(1, int(round(receive_s / PERIOD_S)))
+        limit = ramp + int(round(cfg.handoff_servo_timeout_s / PERIOD_S))
+        settled, k, error = 0, 0, float("inf")
+        closing_at = None
+        grasp_steps = max(1, int(round(grasp_s / PERIOD_S)))
+        while True:
+            k += 1
+            palms = self._palms()
+            centre, up = self._held_object(giver, palms)
+            top = centre + up * (self.in_hand[giver].size[2] / 2.0)
+            s = sk.min_jerk(min(k / ramp, 1.0))
+            desired = top + [0.0, 0.0, cfg.handoff_clear_m]
+            err = desired - palms[receiver][0]
+            corr = np.clip(corr + cfg.handoff_gain * err, -cfg.handoff_max_correction_m, cfg.handoff_max_correction_m)
+            wrist = arm.wrist_for_palm(receiver, desired) + (1.0 - s) * pre + corr
+            self.upper = self.upper.with_hand(receiver, tuple(wrist))
+            error = float(np.linalg.norm(err))
+            if closing_at is None:
+                settled = settled + 1 if (k >= ramp and error < cfg.handoff_tolerance_m) else 0
+                if settled >= 5 or k >= limit:
+                    self._end_phase()
+                    self._begin_phase("hand_off:grasp")
+                    self.grips[r] = True
+                    self.upper = self.upper.with_hand(receiver, grip=True)
+                    closing_at = k
+            elif self.obs.held[r] == name or k - closing_at >= grasp_steps:
+                break
+            yield self._out()
+        self._end_phase()
+        if self.obs.held[r] != name:
+            raise RunnerError(f"hand-off: the {receiver.value} hand did not grasp '{name}' (its palm "
+                              f"{error * 100:.1f} cm from its spot above the object)")
 
 
 __all__ = ["Observation", "Output", "PlanRunner", "RunnerConfig", "RunnerError", "SkillError"]

@@ -16,8 +16,8 @@ phase when t reaches its duration (or a grasp is confirmed).
   place     [squat] above (palm over the spot + clearance) -> lower (object's bottom on the
             surface) -> release (open) -> retreat (back along the approach) -> rest (hold pose,
             stand height)
-  hand_off  meet (giver's palm to the hand-off point) -> receive (receiver's palm beside it)
-            -> grasp (receiver closes) -> release (giver opens) -> retreat (giver to its hold
+  hand_off  meet (receiver waits above and outside the hand-off point) -> present (giver's palm
+            to the hand-off point) -> receive (receiver's palm over the object's top) -> grasp (receiver closes) -> release (giver opens) -> retreat (giver to its hold
             pose) -> carry (receiver to its carry pose)
 
 Every wrist target passes through the wrist correction and the reach and range checks;
@@ -51,6 +51,7 @@ class Phase(str, Enum):
     RETREAT = "retreat"
     REST = "rest"
     MEET = "meet"
+    PRESENT = "present"
     RECEIVE = "receive"
 
 
@@ -98,16 +99,19 @@ class SkillConfig:
     # too far for the receiving hand to touch a 6 cm box the giver holds at its palm. Stacked,
     # 9.5 cm leaves room for tracking error; the giver grasps low (`handoff_grasp_low_m`) so the
     # object's top stands within the receiver's reach.
-    handoff_above_m: float = 0.095
+    handoff_above_m: float = 0.11
+    handoff_pre_up_m: float = 0.04                 # the receiver waits this much higher (and pregrasp_m outward)
     handoff_grasp_low_m: float = 0.03             # a pick before a hand-off: the palm this far below the centre
     pregrasp_m: float = 0.08
+    handoff_pre_out_m: float = 0.12                # the receiver waits this far outward of its receive point
     lift_m: float = 0.08
     clearance_m: float = 0.05                      # above the place spot before lowering
     squeeze_m: float = 0.01                        # both-hand grasp: palms this far inside the faces
     approach_distance_m: float = 0.30              # where the runner should bring the object: pelvis -> centre
     durations: dict[str, float] = field(default_factory=lambda: {
         "squat": 1.5, "reach": 1.5, "approach": 1.0, "grasp": 0.6, "lift": 1.0, "carry": 1.5, "above": 1.5,
-        "lower": 1.0, "release": 0.6, "retreat": 1.0, "rest": 1.5, "meet": 1.5, "receive": 1.0})
+        "lower": 1.0, "release": 0.6, "retreat": 1.0, "rest": 1.5, "meet": 1.5, "present": 1.5,
+        "receive": 1.5})
 
     def __post_init__(self) -> None:
         missing = sorted({p.value for p in Phase} - set(self.durations))
@@ -161,6 +165,7 @@ class PlaceSkill:
 class HandOffSkill:
     from_hand: Hand
     to_hand: Hand
+    point: Vec3 | None = None      # the giver's palm during the hand-off (None: SkillConfig.handoff_point)
 
 
 Skill = Union[PickSkill, PlaceSkill, HandOffSkill]
@@ -275,19 +280,23 @@ def hand_off_keyframes(skill: HandOffSkill, start: UpperBodyCommand, cfg: SkillC
     giver, receiver = skill.from_hand, skill.to_hand
     if Hand.BOTH in (giver, receiver) or giver is receiver:
         raise SkillError(f"hand_off needs two different single hands, got {giver.value} -> {receiver.value}")
-    giver_palm = np.asarray(cfg.handoff_point, float)
+    giver_palm = np.asarray(cfg.handoff_point if skill.point is None else skill.point, float)
     receiver_palm = giver_palm + [0.0, 0.0, cfg.handoff_above_m]
     d = cfg.durations
     base = replace(start, z=cfg.arm.stand_z)
-    meet = _place_hands(base, {giver: giver_palm}, 0.0, True, cfg, "hand-off meet")
-    meet = _place_hands(meet, _shifted({receiver: receiver_palm}, cfg, outward=cfg.pregrasp_m), 0.0, False, cfg,
-                        "hand-off meet")
-    receive = _place_hands(meet, {receiver: receiver_palm}, 0.0, False, cfg, "hand-off receive")
+    # The receiver first rises to wait above and outside the hand-off point, then the giver
+    # brings the object in under it: the receiving arm lags its target by up to 10 cm while
+    # it rises, and moving both at once swept it into the giver's hand.
+    waiting = _shifted({receiver: receiver_palm + [0.0, 0.0, cfg.handoff_pre_up_m]}, cfg, outward=cfg.handoff_pre_out_m)
+    meet = _place_hands(base, waiting, 0.0, False, cfg, "hand-off meet")
+    present = _place_hands(meet, {giver: giver_palm}, 0.0, True, cfg, "hand-off present")
+    receive = _place_hands(present, {receiver: receiver_palm}, 0.0, False, cfg, "hand-off receive")
     grasp = receive.with_hand(receiver, grip=True)
     release = grasp.with_hand(giver, grip=False)
     retreat = release.with_hand(giver, cfg.hold(giver))
     carry = _place_hands(retreat, {receiver: cfg.carry(receiver)}, 0.0, True, cfg, "hand-off carry")
-    return [Keyframe(Phase.MEET, d["meet"], meet), Keyframe(Phase.RECEIVE, d["receive"], receive),
+    return [Keyframe(Phase.MEET, d["meet"], meet), Keyframe(Phase.PRESENT, d["present"], present),
+            Keyframe(Phase.RECEIVE, d["receive"], receive),
             Keyframe(Phase.GRASP, d["grasp"], grasp), Keyframe(Phase.RELEASE, d["release"], release),
             Keyframe(Phase.RETREAT, d["retreat"], retreat), Keyframe(Phase.CARRY, d["carry"], carry)]
 

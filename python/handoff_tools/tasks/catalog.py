@@ -81,7 +81,7 @@ def transport_scene(rng: np.random.Generator) -> TaskScene:
 
 def squat_scene(rng: np.random.Generator) -> TaskScene:
     j = _jitter(rng)
-    low = 0.55
+    low = 0.62      # the box centre 0.68 m: the pick needs z ~0.62, inside the stance range with margin
     return TaskScene("squat-pick", (
         table("low_table", 0.85, 0.0, low),
         on(low, 0.75 + j[0], -0.12 + j[1], "yellow_box", SMALL, YELLOW, mass=0.5),
