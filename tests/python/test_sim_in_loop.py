@@ -208,3 +208,11 @@ def test_two_lockstep_runs_give_bit_identical_logs(two_runs):
     assert min(len(ca["HANDOFF_COMMAND"]), len(cb["HANDOFF_COMMAND"])) >= shared_tick - 11
     # start, band_off and the closing damp (lockstep ends on a damp of its own)
     assert len(ca["HANDOFF_SAFETY_EVENT"]) >= 3 and len(ca["HANDOFF_OPERATOR"]) == 3
+
+
+def test_two_lockstep_runs_give_identical_reports(two_runs):
+    """The run ends on the tick of the CLI's own damp, so the reports' windows agree to the tick;
+    only the wall-clock latency figures may differ."""
+    (_, ra, _), (_, rb, _) = two_runs
+    strip = lambda r: {k: v for k, v in r.items() if k != "tick_latency_us"}  # noqa: E731
+    assert strip(ra) == strip(rb)

@@ -60,12 +60,20 @@ class LogSummary:
 
 
 def read_log(path: str | Path, topics: Topics = Topics()) -> LogSummary:
+    """The log's states, commands, telemetry and safety events. Commands, the policy start and
+    events are placed on the sim clock by the state they refer to (a command's utime, a tick),
+    not by where they fell in the log: processes publish them, so their interleaving with the
+    states varies by a message between runs."""
     import lcm
 
     types = handoff_lcm()
     summary = LogSummary()
     tick_to_time: dict[int, float] = {}
+    utime_to_time: dict[int, float] = {}
     now = 0.0
+    commands: list[tuple[int, float, tuple]] = []       # (utime, time at receipt, values)
+    policy_tick: tuple[int, float] | None = None
+    events: list[tuple[int, float, dict]] = []
     log = lcm.EventLog(str(path), "r")
     try:
         for event in log:
@@ -73,6 +81,7 @@ def read_log(path: str | Path, topics: Topics = Topics()) -> LogSummary:
                 msg = types.robot_state_t.decode(event.data)
                 now = float(msg.sim_time)
                 tick_to_time[int(msg.tick)] = now
+                utime_to_time[int(msg.utime)] = now
                 tilt, yaw = tilt_and_yaw(msg.imu_quat)
                 c, s = math.cos(yaw), math.sin(yaw)
                 vx_w, vy_w = msg.base_lin_vel[0], msg.base_lin_vel[1]
@@ -81,20 +90,25 @@ def read_log(path: str | Path, topics: Topics = Topics()) -> LogSummary:
                 summary.states.append(_State(now, np.array(msg.base_pos, float), vel, tilt, np.array(msg.q, float)))
             elif event.channel == topics.command:
                 msg = types.command_t.decode(event.data)
-                summary.commands.append((now, tuple(msg.values)))
+                commands.append((int(msg.utime), now, tuple(msg.values)))
             elif event.channel == topics.telemetry:
                 msg = types.tick_telemetry_t.decode(event.data)
                 summary.tick_us.append(float(msg.tick_us))
                 summary.overruns = max(summary.overruns, int(msg.overruns))
-                if summary.policy_start_t is None and msg.mode == POLICY_MODE:
-                    summary.policy_start_t = tick_to_time.get(int(msg.tick), now)
+                if policy_tick is None and msg.mode == POLICY_MODE:
+                    policy_tick = (int(msg.tick), now)
             elif event.channel == topics.safety_event:
                 msg = types.safety_event_t.decode(event.data)
-                summary.safety_events.append({
-                    "t": round(tick_to_time.get(int(msg.tick), now), 6),
-                    "from": msg.from_mode, "to": msg.to_mode, "reason": msg.reason})
+                events.append((int(msg.tick), now, {"from": msg.from_mode, "to": msg.to_mode, "reason": msg.reason}))
     finally:
         log.close()
+    # A planner stamping the state it answers (handoff sim) is placed at that state; another
+    # clock falls back to when its command arrived.
+    summary.commands = sorted(((utime_to_time.get(u, at), values) for u, at, values in commands),
+                              key=lambda c: c[0])
+    if policy_tick is not None:
+        summary.policy_start_t = tick_to_time.get(policy_tick[0], policy_tick[1])
+    summary.safety_events = [{"t": round(tick_to_time.get(tick, at), 6), **fields} for tick, at, fields in events]
     return summary
 
 
@@ -158,8 +172,8 @@ def build_report(summary: LogSummary) -> dict:
     if not summary.states:
         raise ValueError("the log holds no robot_state_t messages")
     start = summary.policy_start_t
-    active = [s for s in summary.states if start is not None and s.t >= start]
-    end_t = summary.states[-1].t
+    end_t = _window_end(summary)
+    active = [s for s in summary.states if start is not None and start <= s.t <= end_t]
     fell = any(s.base_pos[2] < FALL_HEIGHT_M or s.tilt > FALL_TILT_RAD for s in active)
     duration = (end_t - start) if start is not None else 0.0
     half = []
@@ -175,7 +189,7 @@ def build_report(summary: LogSummary) -> dict:
     commands = summary.commands
     ci, current_cmd = 0, (0.0, 0.0, 0.0)
     next_sample = summary.states[0].t
-    for s in summary.states:
+    for s in (s for s in summary.states if s.t <= end_t):
         while ci < len(commands) and commands[ci][0] <= s.t:
             current_cmd = tuple(commands[ci][1][:3])
             ci += 1
@@ -202,6 +216,16 @@ def build_report(summary: LogSummary) -> dict:
         "safety_events": summary.safety_events,
         "series": series,
     }
+
+
+def _window_end(summary: LogSummary) -> float:
+    """The end of the measured run: the session's own `operator damp` out of POLICY when there
+    is one (a lockstep run chooses that tick, so the window replays exactly; the states the
+    stopping processes still publish after it vary by a tick), else the last state."""
+    for event in summary.safety_events:
+        if event["from"] == "POLICY" and event["to"] == "DAMP" and event["reason"] == "operator damp":
+            return float(event["t"])
+    return summary.states[-1].t
 
 
 def report_from_log(path: str | Path, topics: Topics = Topics()) -> dict:
