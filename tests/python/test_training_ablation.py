@@ -6,6 +6,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "training"))
 from handoff_training import ablations as A  # noqa: E402
+from handoff_training.distill.ablations import distillation_cfg  # noqa: E402
 
 ROWS = ["Direct", "+ Dual teacher", "+ RandCmd", "+ Split KL + MoE (Ours)", "+ AMP recovery (Ours + Rec.)",
         "+ Stability (Ours + Stab.)", "+ Stab. + Rec. (Ours + Stab. + Rec.)"]
@@ -48,7 +49,7 @@ def test_each_row_builds_a_distillation_loss(name):
     pytest.importorskip("torch")
     from handoff_training.distill.loss import DistillationLoss
     ab = A.resolve(name)
-    dcfg = A.distillation_cfg(ab, 100)
+    dcfg = distillation_cfg(ab, 100)
     DistillationLoss(dcfg)        # validates teachers / slices / channels / experts
     assert dcfg.num_experts == len(ab.experts)
     assert {t.name for t in dcfg.teachers} == set(ab.teachers)

@@ -72,11 +72,11 @@ def _trainer_worker(rank: int, world: int, port: int, out: str) -> None:
     import torch.distributed as dist
 
     from handoff_training.rl.config import PpoCfg, TrainCfg
-    from handoff_training.rl.trainer import Trainer
+    from handoff_training.rl.student import make_student_trainer
 
     cfg = TrainCfg(save_interval=100, domain_rand=False,
                    ppo=PpoCfg(num_envs=4, num_steps_per_env=3, num_learning_epochs=1, num_mini_batches=2))
-    tr = Trainer(cfg, f"{out}/run")
+    tr = make_student_trainer(cfg, f"{out}/run")
     assert tr.dist.world_size == world and tr.dist.rank == rank
     logs = tr.learn(1)
     torch.save({"actor": tr.actor.state_dict(), "critic": tr.critic.state_dict(), "lr": tr.lr,

@@ -13,7 +13,7 @@ os.environ.setdefault("WANDB_MODE", "disabled")
 
 
 def test_recovery_reward_mix_weights():
-    from handoff_training.tasks.recovery_env import B3_WEIGHTS, mix_weights
+    from handoff_training.tasks.recovery.config import B3_WEIGHTS, mix_weights
     w, style = mix_weights(B3_WEIGHTS, 0.75, 0.1)
     assert style == pytest.approx(0.025)
     assert w["is_terminated"] == pytest.approx(-150.0) and w["track_root_height"] == pytest.approx(0.75)
@@ -24,7 +24,7 @@ def test_recovery_reward_mix_weights():
 
 
 def test_loco_b2_table():
-    from handoff_training.tasks.loco_env import B2_WEIGHTS, FRAME_DIM, LocoTaskCfg
+    from handoff_training.tasks.loco.config import B2_WEIGHTS, FRAME_DIM, LocoTaskCfg
     assert FRAME_DIM == 86 and LocoTaskCfg().pose_weight == (-0.15, -0.5)
     assert (B2_WEIGHTS["foot_clearance"], B2_WEIGHTS["termination_penalty"], B2_WEIGHTS["joint_acc_l2"]) == (-6.0, -200.0, -2.5e-7)
 
@@ -98,11 +98,13 @@ def test_teacher_envs_observation_sizes_with_dr():
     from mjlab.envs import ManagerBasedRlEnv
 
     from handoff_training.amp.discriminator import AmpCfg
-    from handoff_training.tasks import loco_env as L
-    from handoff_training.tasks import recovery_env as R
-    from handoff_training.tasks.student_env import contract_joint_ids
+    from handoff_training.tasks.common.indices import contract_joint_ids
+    from handoff_training.tasks.loco.config import LocoTaskCfg
+    from handoff_training.tasks.loco.env_cfg import loco_env_cfg
+    from handoff_training.tasks.recovery.config import RecoveryTaskCfg
+    from handoff_training.tasks.recovery.env_cfg import recovery_env_cfg
     torch.manual_seed(0)
-    loco = ManagerBasedRlEnv(cfg=L.loco_env_cfg(L.LocoTaskCfg(num_envs=4)), device="cpu")
+    loco = ManagerBasedRlEnv(cfg=loco_env_cfg(LocoTaskCfg(num_envs=4)), device="cpu")
     obs, _ = loco.reset()
     assert obs["actor"].shape == (4, 86) and obs["critic"].shape == (4, 86 + 3 + 99)      # A.2 + lag + payloads
     robot = loco.scene["robot"]
@@ -113,7 +115,7 @@ def test_teacher_envs_observation_sizes_with_dr():
     assert torch.allclose(obs["actor"][:, 9:38], q + robot.data.encoder_bias[:, ids], atol=1e-6)
     assert torch.allclose(obs["critic"][:, 9:38], q, atol=1e-6)
     assert (obs["critic"][:, -99:].std(0) > 0).any()
-    rec = ManagerBasedRlEnv(cfg=R.recovery_env_cfg(R.RecoveryTaskCfg(num_envs=4, motion_source="synthetic",
+    rec = ManagerBasedRlEnv(cfg=recovery_env_cfg(RecoveryTaskCfg(num_envs=4, motion_source="synthetic",
                                                                      amp=AmpCfg(replay_size=1000, batch_size=64))),
                             device="cpu")
     obs, _ = rec.reset()

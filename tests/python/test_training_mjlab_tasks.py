@@ -47,7 +47,7 @@ def _mjlab_train(task_id, tmp_path, *extra):
 @pytest.mark.slow
 def test_mjlab_train_script_writes_teacher_and_student_checkpoints(tmp_path):
     from handoff_training.export import export_checkpoint
-    from handoff_training.tasks.wbc_env import is_wbc_checkpoint
+    from handoff_training.teachers.wbc_teacher import is_wbc_checkpoint
     from handoff_training.teachers.checkpoint_teacher import is_teacher_checkpoint, load_teacher_actor
 
     _mjlab_train("Handoff-Teacher-Loco-G1", tmp_path)

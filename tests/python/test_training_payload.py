@@ -64,9 +64,11 @@ def test_combine_inertials_against_a_hand_computation():
 def _env(dr: DomainRandCfg, n: int = 2):
     from mjlab.envs import ManagerBasedRlEnv
 
-    from handoff_training.tasks import student_env as S
-    task = S.StudentTaskCfg(motion_reference=False, command=S.HandoffCommandCfg(rel_recover_envs=0.0), domain_rand=dr)
-    env = ManagerBasedRlEnv(cfg=S.student_env_cfg(n, task), device="cpu")
+    from handoff_training.tasks.student.commands import HandoffCommandCfg
+    from handoff_training.tasks.student.config import StudentTaskCfg
+    from handoff_training.tasks.student.env_cfg import student_env_cfg
+    task = StudentTaskCfg(motion_reference=False, command=HandoffCommandCfg(rel_recover_envs=0.0), domain_rand=dr)
+    env = ManagerBasedRlEnv(cfg=student_env_cfg(n, task), device="cpu")
     env.reset()
     env.sim.forward()
     return env

@@ -30,7 +30,8 @@ TOLERANCE = 5e-6       # float32 env vs float64 reference (gait clock drift ~1e-
 def env():
     from mjlab.envs import ManagerBasedRlEnv
 
-    from handoff_training.tasks.student_env import StudentTaskCfg, student_env_cfg
+    from handoff_training.tasks.student.config import StudentTaskCfg
+    from handoff_training.tasks.student.env_cfg import student_env_cfg
     task = StudentTaskCfg(motion_reference=False)
     task = replace(task, domain_rand=replace(task.domain_rand, enabled=False),
                    command=replace(task.command, rel_recover_envs=0.0, rel_standing_envs=0.0))   # gait runs
@@ -82,7 +83,7 @@ def test_env_observation_is_the_runtime_observation(env):
 def test_env_actions_and_gains_are_the_contracts(env):
     from handoff_tools.policy.contract import load_contract
 
-    from handoff_training.tasks.student_env import JOINT_NAMES
+    from handoff_training.contract import JOINT_NAMES
     contract = load_contract(STUDENT_CONTRACT)
     assert list(JOINT_NAMES) == list(contract.joint_names)
     term = env.action_manager.get_term("joint_pos")

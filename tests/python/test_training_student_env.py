@@ -17,8 +17,21 @@ sys.path.insert(0, str(ROOT / "training"))
 pytest.importorskip("mjlab")
 import torch  # noqa: E402
 
-from handoff_training.tasks import student_env as S  # noqa: E402
-from handoff_training.tasks import wbc_env as W  # noqa: E402
+from handoff_training.models.wbc_actor import WbcActor  # noqa: E402
+from handoff_training.tasks.common.indices import contract_joint_ids, wrist_body_ids  # noqa: E402
+from handoff_training.tasks.common.rewards import (air_time_bonus, ankle_dof_acc, ankle_dof_vel,
+    dof_pos_limits_gauss, dof_torque_limits, feet_contact_forces, feet_slip, feet_stumble)  # noqa: E402
+from handoff_training.tasks.student.commands import (HandoffCommandCfg, expected_stance,
+    reference_upper_command)  # noqa: E402
+from handoff_training.tasks.student.config import STUDENT_REWARD_WEIGHTS, StudentTaskCfg  # noqa: E402
+from handoff_training.tasks.student.env_cfg import student_env_cfg  # noqa: E402
+from handoff_training.tasks.student.observations import student_frame  # noqa: E402
+from handoff_training.tasks.student.rewards import (ang_vel_xy_l2, feet_air_time_gait, gait_phase_contact,
+    student_reward_terms, track_ang_vel, track_hand_pos, track_lin_vel, track_root_rotation, track_root_z)  # noqa: E402
+from handoff_training.tasks.student.terminations import bad_orientation_unless_recovering  # noqa: E402
+from handoff_training.tasks.wbc.config import REF_OFFSET, WbcTaskCfg, motion_data_cfg  # noqa: E402
+from handoff_training.tasks.wbc.observations import reference_terms  # noqa: E402
+from handoff_training.teachers.wbc_teacher import checkpoint_motion_task  # noqa: E402
 from handoff_training.tasks.delayed_fall import (FallenResetCfg, action_ignored, delay_masked,  # noqa: E402
                                                  mask_rewards_during_delay, unmasked_func)
 from handoff_training.tasks.randomization import FOOT_GEOMS, DomainRandCfg, dr_params  # noqa: E402
@@ -85,31 +98,31 @@ def yaw_quat(yaw: float) -> torch.Tensor:
 # ----------------------------------------------------------------------------- the table
 
 def test_reward_table_is_appendix_b4():
-    assert S.STUDENT_REWARD_WEIGHTS == B4
-    terms = S.student_reward_terms(S.StudentTaskCfg())
+    assert STUDENT_REWARD_WEIGHTS == B4
+    terms = student_reward_terms(StudentTaskCfg())
     assert {k: t.weight for k, t in terms.items()} == B4
-    assert terms["dof_pos_limits"].func is W.dof_pos_limits_gauss       # B.1's Gaussian kernel, not mjlab's linear one
+    assert terms["dof_pos_limits"].func is dof_pos_limits_gauss       # B.1's Gaussian kernel, not mjlab's linear one
     assert terms["tracking_hand_pos"].params == {"std": 0.1}
     assert terms["feet_air_time"].params == {"target": 0.5}
-    assert "gait_phase_contact" not in S.student_reward_terms(S.StudentTaskCfg(gait_phase_contact=False))
+    assert "gait_phase_contact" not in student_reward_terms(StudentTaskCfg(gait_phase_contact=False))
     with pytest.raises(ValueError, match="unknown student reward"):
-        S.student_reward_terms(S.StudentTaskCfg(reward_weights={"joint_limit": -10.0}))
+        student_reward_terms(StudentTaskCfg(reward_weights={"joint_limit": -10.0}))
 
 
 def test_env_cfg_terms_masked_and_recovery_defaults():
-    cfg = S.student_env_cfg(4, S.StudentTaskCfg(motion_reference=False))
+    cfg = student_env_cfg(4, StudentTaskCfg(motion_reference=False))
     assert set(cfg.rewards) == set(B4)
     assert all(t.func is delay_masked for t in cfg.rewards.values())
-    assert unmasked_func(cfg.rewards["feet_slip"]) is W.feet_slip
+    assert unmasked_func(cfg.rewards["feet_slip"]) is feet_slip
     c = cfg.commands["handoff"]
     assert c.rel_recover_envs == 0.2 and c.fallen_reset == FallenResetCfg()
     assert (c.fallen_reset.ratio, c.fallen_reset.max_delay_steps) == (1.0, 250)
-    assert cfg.terminations["fell_over"].func is S.bad_orientation_unless_recovering
-    off = S.student_env_cfg(4, S.StudentTaskCfg(command=S.HandoffCommandCfg(fallen_reset=FallenResetCfg(enabled=False)),
+    assert cfg.terminations["fell_over"].func is bad_orientation_unless_recovering
+    off = student_env_cfg(4, StudentTaskCfg(command=HandoffCommandCfg(fallen_reset=FallenResetCfg(enabled=False)),
                                                 motion_reference=False))
     assert not any(t.func is delay_masked for t in off.rewards.values()) and "fall_delay" not in off.observations["critic"].terms
     assert "fall_delay" in cfg.observations["critic"].terms
-    never = S.student_env_cfg(4, S.StudentTaskCfg(command=S.HandoffCommandCfg(rel_recover_envs=0.0),
+    never = student_env_cfg(4, StudentTaskCfg(command=HandoffCommandCfg(rel_recover_envs=0.0),
                                                   motion_reference=False))
     assert "fall_delay" not in never.observations["critic"].terms       # critic shape of runs without recovery
 
@@ -125,8 +138,8 @@ def test_track_hand_pos_in_the_yawed_pelvis_frame():
     cmd = torch.tensor([[0, 0, 0, 0.7, 0.3, 0.2, 0.25, 0.3, -0.1, 0.1]])
     env = fake_env(1, cmd, body_link_pos_w=pos, root_link_pos_w=pos[:, 0], root_link_quat_w=yaw_quat(math.pi / 2)[None])
     err2 = 0.05 ** 2 + 0.1 ** 2                               # left z off by 0.05, right y off by 0.1
-    assert S.track_hand_pos(env).item() == pytest.approx(math.exp(-err2 / 0.1 ** 2), rel=1e-5)
-    assert S.track_hand_pos(env, std=0.2).item() == pytest.approx(math.exp(-err2 / 0.04), rel=1e-5)
+    assert track_hand_pos(env).item() == pytest.approx(math.exp(-err2 / 0.1 ** 2), rel=1e-5)
+    assert track_hand_pos(env, std=0.2).item() == pytest.approx(math.exp(-err2 / 0.04), rel=1e-5)
 
 
 def test_root_height_rotation_and_velocity_kernels():
@@ -134,23 +147,23 @@ def test_root_height_rotation_and_velocity_kernels():
     g = torch.tensor([[0.1, -0.2, -math.sqrt(1 - 0.05)]])
     env = fake_env(1, cmd, root_link_pos_w=torch.tensor([[0.0, 0.0, 0.7]]), projected_gravity_b=g,
                    root_link_lin_vel_b=torch.tensor([[0.2, 0.2, 9.0]]), root_link_ang_vel_b=torch.tensor([[3.0, 3.0, -0.6]]))
-    assert S.track_root_z(env).item() == pytest.approx(math.exp(-5 * 0.1 ** 2), rel=1e-5)
-    assert S.track_root_rotation(env).item() == pytest.approx(math.exp(-5 * 0.05), rel=1e-5)
-    assert S.track_lin_vel(env).item() == pytest.approx(math.exp(-(0.3 ** 2 + 0.4 ** 2)), rel=1e-5)   # vz ignored
-    assert S.track_ang_vel(env).item() == pytest.approx(math.exp(-1.0 / math.pi ** 2), rel=1e-5)     # wx, wy ignored
-    assert S.ang_vel_xy_l2(env).item() == pytest.approx(18.0)
+    assert track_root_z(env).item() == pytest.approx(math.exp(-5 * 0.1 ** 2), rel=1e-5)
+    assert track_root_rotation(env).item() == pytest.approx(math.exp(-5 * 0.05), rel=1e-5)
+    assert track_lin_vel(env).item() == pytest.approx(math.exp(-(0.3 ** 2 + 0.4 ** 2)), rel=1e-5)   # vz ignored
+    assert track_ang_vel(env).item() == pytest.approx(math.exp(-1.0 / math.pi ** 2), rel=1e-5)     # wx, wy ignored
+    assert ang_vel_xy_l2(env).item() == pytest.approx(18.0)
 
 
 def test_expected_stance_and_gait_phase_contact():
     # phase -> cycle fraction (phase + pi) / 2 pi; stance below 0.6
     phase = torch.tensor([[-math.pi, 0.0], [0.5, 2.0], [3.0, -3.0]])     # fractions (0, .5), (.58, .82), (.98, .02)
     standing = torch.tensor([False, False, True])
-    st = S.expected_stance(phase, standing, 0.6)
+    st = expected_stance(phase, standing, 0.6)
     assert st.tolist() == [[True, True], [True, False], [True, True]]
     contact = torch.tensor([[1, 0], [1, 0], [0, 0]])
-    term = SimpleNamespace(command=None, standing=standing, stance=lambda r: S.expected_stance(phase, standing, r))
+    term = SimpleNamespace(command=None, standing=standing, stance=lambda r: expected_stance(phase, standing, r))
     env = fake_env(3, term=term, feet=SimpleNamespace(found=contact))
-    assert S.gait_phase_contact(env).tolist() == [0.5, 1.0, 0.0]
+    assert gait_phase_contact(env).tolist() == [0.5, 1.0, 0.0]
 
 
 def test_feet_air_time_gait_gated():
@@ -159,8 +172,8 @@ def test_feet_air_time_gait_gated():
     term = SimpleNamespace(command=None, standing=torch.tensor([False, False, True]))
     env = fake_env(3, term=term, feet=feet)
     # touchdown = contact for at most one step: env0 left (0.3), env1 left (min(0.8, 0.5)), env2 gated off
-    assert W.air_time_bonus(env).tolist() == pytest.approx([0.3, 0.5, 0.9])
-    assert S.feet_air_time_gait(env).tolist() == pytest.approx([0.3, 0.5, 0.0])
+    assert air_time_bonus(env).tolist() == pytest.approx([0.3, 0.5, 0.9])
+    assert feet_air_time_gait(env).tolist() == pytest.approx([0.3, 0.5, 0.0])
 
 
 # ----------------------------------------------------------------------------- inherited B.1 regularisation
@@ -173,10 +186,10 @@ def test_feet_slip_contact_forces_and_stumble():
                           [[30.0, 40.0, 10.0], [3.0, 4.0, 100.0]]])     # env1 left: |f_xy| 50 > 4 x 10
     feet = SimpleNamespace(found=torch.tensor([[1, 0], [1, 1]]), force=force)
     env = fake_env(2, feet=feet, body_link_lin_vel_w=vel)
-    assert W.feet_slip(env).tolist() == pytest.approx([1 - math.exp(-1.0), 0.0], abs=1e-6)
-    assert W.feet_contact_forces(env).tolist() == pytest.approx([500.0, math.sqrt(30**2 + 40**2 + 10**2) +
+    assert feet_slip(env).tolist() == pytest.approx([1 - math.exp(-1.0), 0.0], abs=1e-6)
+    assert feet_contact_forces(env).tolist() == pytest.approx([500.0, math.sqrt(30**2 + 40**2 + 10**2) +
                                                                  math.sqrt(9 + 16 + 100**2)], rel=1e-6)
-    assert W.feet_stumble(env).tolist() == [0.0, 1.0]
+    assert feet_stumble(env).tolist() == [0.0, 1.0]
 
 
 def test_dof_pos_limits_gauss_and_torque_limits():
@@ -185,9 +198,9 @@ def test_dof_pos_limits_gauss_and_torque_limits():
     tau[0, 6:] = torch.tensor([90.0, -20.0, 48.0, -30.0])
     env = fake_env(1, joint_pos=q, data=SimpleNamespace(qfrc_actuator=tau))
     expected = sum(math.exp(-d * d / 0.05 ** 2) for d in (1.0, 0.05, 0.02, 0.0))
-    assert W.dof_pos_limits_gauss(env).item() == pytest.approx(expected, rel=1e-5)
+    assert dof_pos_limits_gauss(env).item() == pytest.approx(expected, rel=1e-5)
     # excess over 0.95 tau_max = (83.6, 47.5, 47.5, 23.75): 6.4, 0, 0.5, 6.25
-    assert W.dof_torque_limits(env).item() == pytest.approx((90 - 83.6) + (48 - 47.5) + (30 - 23.75), rel=1e-5)
+    assert dof_torque_limits(env).item() == pytest.approx((90 - 83.6) + (48 - 47.5) + (30 - 23.75), rel=1e-5)
 
 
 def test_ankle_terms_and_joint_l2():
@@ -195,8 +208,8 @@ def test_ankle_terms_and_joint_l2():
     qd = torch.tensor([[1.0, 2.0, 3.0, 4.0]])
     qdd = torch.tensor([[10.0, 20.0, 30.0, 40.0]])
     env = fake_env(1, joint_vel=qd, joint_acc=qdd)
-    assert W.ankle_dof_vel(env).item() == pytest.approx(4 + 9)           # the two ankle joints only
-    assert W.ankle_dof_acc(env).item() == pytest.approx(400 + 900)
+    assert ankle_dof_vel(env).item() == pytest.approx(4 + 9)           # the two ankle joints only
+    assert ankle_dof_acc(env).item() == pytest.approx(400 + 900)
     assert envs_mdp.joint_vel_l2(env).item() == pytest.approx(30.0)
     assert envs_mdp.joint_acc_l2(env).item() == pytest.approx(3000.0)
 
@@ -229,7 +242,7 @@ def test_delay_masked_wraps_functions_and_class_terms():
 
 
 def test_recovery_reset_event_uses_the_shared_fall_state():
-    from handoff_training.tasks.recovery_env import critic_delay, delayed_fall_reset
+    from handoff_training.tasks.delayed_fall import delay_fraction, delayed_fall_reset
     writes = []
     robot = SimpleNamespace(write_root_link_velocity_to_sim=lambda v, env_ids: writes.append((v.clone(), env_ids.clone())))
     env = SimpleNamespace(num_envs=4, device="cpu", scene={"robot": robot})
@@ -240,7 +253,7 @@ def test_recovery_reset_event_uses_the_shared_fall_state():
     assert d[[1, 3]].tolist() == [0, 0] and ((d[[0, 2]] >= 1) & (d[[0, 2]] <= 5)).all()
     v, ids = writes[-1]       # the kick, from rest, within the push bounds
     assert ids.tolist() == [0, 2] and (v[:, :3].abs() <= 1.0).all() and (v[:, 3:].abs() <= 1.5).all()
-    assert critic_delay(env)[:, 0].tolist() == pytest.approx((d.float() / 5).tolist())
+    assert delay_fraction(env)[:, 0].tolist() == pytest.approx((d.float() / 5).tolist())
     ev(env, torch.tensor([0]), ratio=0.0, max_delay=5, push_lin=1.0, push_ang=1.5)
     assert d[0].item() == 0 and len(writes) == 1
     before = d.clone()
@@ -256,7 +269,7 @@ def test_reference_upper_command_hand_computed():
     body[0, 4] = torch.tensor([4.8, 5.1, 0.8])
     ref = SimpleNamespace(body_pos_w=body, root_pos_w=body[:, 0], root_quat_w=yaw_quat(-math.pi / 2)[None],
                           offset=torch.tensor([[0.0, 0.0, 0.1]]))
-    out = S.reference_upper_command(ref, torch.tensor([3, 4]))
+    out = reference_upper_command(ref, torch.tensor([3, 4]))
     assert out.tolist()[0] == pytest.approx([0.8, -0.3, 0.0, 0.2, -0.1, -0.2, -0.1], abs=1e-6)
 
 
@@ -264,13 +277,13 @@ def test_reference_upper_command_hand_computed():
 
 def _env(task):
     from mjlab.envs import ManagerBasedRlEnv
-    return ManagerBasedRlEnv(cfg=S.student_env_cfg(4, task), device="cpu")
+    return ManagerBasedRlEnv(cfg=student_env_cfg(4, task), device="cpu")
 
 
 def test_recovery_flagged_envs_reset_into_delayed_falls():
     torch.manual_seed(3)
     max_delay = 30
-    task = S.StudentTaskCfg(motion_reference=False, command=S.HandoffCommandCfg(
+    task = StudentTaskCfg(motion_reference=False, command=HandoffCommandCfg(
         rel_recover_envs=0.5, fallen_reset=FallenResetCfg(max_delay_steps=max_delay)))
     env = _env(task)
     cmd = env.command_manager.get_term("handoff")
@@ -315,18 +328,18 @@ def test_recovery_flagged_envs_reset_into_delayed_falls():
 
 
 def test_no_fallen_resets_when_disabled_or_unflagged():
-    task = S.StudentTaskCfg(motion_reference=False, command=S.HandoffCommandCfg(rel_recover_envs=0.0))
+    task = StudentTaskCfg(motion_reference=False, command=HandoffCommandCfg(rel_recover_envs=0.0))
     env = _env(task)
     env.reset()
     assert not env.delayed_fall.active.any()
-    env2 = _env(replace(task, command=S.HandoffCommandCfg(rel_recover_envs=1.0, fallen_reset=FallenResetCfg(enabled=False))))
+    env2 = _env(replace(task, command=HandoffCommandCfg(rel_recover_envs=1.0, fallen_reset=FallenResetCfg(enabled=False))))
     env2.reset()
     assert env2.command_manager.get_term("handoff").recover.all() and getattr(env2, "delayed_fall", None) is None
 
 
 def test_motion_reference_plays_clips_without_touching_the_robot():
     torch.manual_seed(0)
-    task = S.StudentTaskCfg(command=S.HandoffCommandCfg(rel_recover_envs=0.0, rel_reference_upper_envs=1.0))
+    task = StudentTaskCfg(command=HandoffCommandCfg(rel_recover_envs=0.0, rel_reference_upper_envs=1.0))
     env = _env(task)
     env.reset()
     ref = env.command_manager.get_term("motion")
@@ -338,7 +351,7 @@ def test_motion_reference_plays_clips_without_touching_the_robot():
     env.step(torch.zeros(4, 29))
     assert torch.allclose(ref.t, t0 + ref.frames_per_step)
     # reference terms are the clip frame's: joints, and root height above the terrain origin
-    terms = W.reference_terms(ref)
+    terms = reference_terms(ref)
     f = ref.frame
     assert torch.allclose(terms[:, 6:], ref.lib.joint_pos[f]) and torch.allclose(terms[:, 2], ref.lib.body_pos[f, 0, 2])
     # z and wrist commands follow the clip frame, hand-computed from the library arrays
@@ -350,7 +363,7 @@ def test_motion_reference_plays_clips_without_touching_the_robot():
                         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
                         [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
         wrists = [rot.T @ (ref.lib.body_pos[f[i], b].numpy() - ref.lib.body_pos[f[i], 0].numpy())
-                  for b in S.wrist_body_ids(env).tolist()]
+                  for b in wrist_body_ids(env).tolist()]
         lo, hi = np.array([0.3] + [-0.6] * 6), np.array([0.8] + [0.6] * 6)     # contract ranges
         expected = np.clip(np.concatenate([[ref.lib.body_pos[f[i], 0, 2].item()], *wrists]), lo, hi)
         assert cmd[i, 3:].numpy() == pytest.approx(expected, abs=1e-5)
@@ -361,32 +374,32 @@ def test_motion_reference_plays_clips_without_touching_the_robot():
 
 
 def _fake_wbc_checkpoint(path, env):
-    actor = W.WbcActor()
+    actor = WbcActor()
     robot = env.scene["robot"]
     torch.save({"kind": "teacher-wbc", "actor": actor.state_dict(), "actor_cfg": asdict(actor.cfg),
                 "default_joint_pos": robot.data.default_joint_pos[0].cpu(),
-                "motion": W.motion_data_cfg(W.WbcTaskCfg(synth_kinds=("reach",)))}, path)
+                "motion": motion_data_cfg(WbcTaskCfg(synth_kinds=("reach",)))}, path)
     return path
 
 
 def test_wbc_teacher_gets_the_clip_reference_terms(tmp_path):
     from handoff_training.rl.config import PpoCfg, TrainCfg
-    from handoff_training.rl.trainer import Trainer, _student_task
+    from handoff_training.rl.student import make_student_trainer, student_task
     from handoff_training.distill.loss import handoff_distillation_cfg, walker_distillation_cfg
 
-    env = _env(S.StudentTaskCfg(motion_reference=False))
+    env = _env(StudentTaskCfg(motion_reference=False))
     ckpt = _fake_wbc_checkpoint(tmp_path / "wbc.pt", env)
-    assert W.checkpoint_motion_task(ckpt).synth_kinds == ("reach",)
+    assert checkpoint_motion_task(ckpt).synth_kinds == ("reach",)
     # which task a distillation config gets
-    walker = _student_task(walker_distillation_cfg(), str(ckpt))
+    walker = student_task(walker_distillation_cfg(), str(ckpt))
     assert walker.command.rel_recover_envs == 0.0 and not walker.motion_reference
-    full = _student_task(handoff_distillation_cfg(), str(ckpt))
+    full = student_task(handoff_distillation_cfg(), str(ckpt))
     assert full.command.rel_recover_envs == 0.2 and full.motion_reference and full.motion.synth_kinds == ("reach",)
-    assert not _student_task(handoff_distillation_cfg(), None).motion_reference
+    assert not student_task(handoff_distillation_cfg(), None).motion_reference
 
     cfg = TrainCfg(distill="ablation", ablation="direct", wbc_teacher=str(ckpt), save_interval=100,
                    ppo=PpoCfg(num_envs=4, num_steps_per_env=3, num_learning_epochs=1, num_mini_batches=1))
-    tr = Trainer(cfg, tmp_path / "run")
+    tr = make_student_trainer(cfg, tmp_path / "run")
     base = tr.env.unwrapped
     assert tr.env.get_observations()["critic"].shape[1] == 107 + 10 + 99     # no recovery in this row
     ref = base.command_manager.get_term("motion")
@@ -394,8 +407,8 @@ def test_wbc_teacher_gets_the_clip_reference_terms(tmp_path):
     command = base.command_manager.get_command("handoff")
     mu, _ = teacher(tr.proprio(base), command)
     frame = teacher.history[:, -1]
-    assert torch.equal(frame[:, W.REF_OFFSET:], W.reference_terms(ref))
-    assert not torch.allclose(frame[:, W.REF_OFFSET:], teacher.reference_from_command(command))
+    assert torch.equal(frame[:, REF_OFFSET:], reference_terms(ref))
+    assert not torch.allclose(frame[:, REF_OFFSET:], teacher.reference_from_command(command))
     logs = tr.learn(1)
     assert math.isfinite(logs["kl_body"]) and tr.iteration == 1
 
@@ -406,15 +419,15 @@ def test_wbc_teacher_gets_the_clip_reference_terms(tmp_path):
 CRITIC_DR = slice(107 + 10, 107 + 10 + 99)
 DR = dict(friction=slice(0, 1), strength=slice(1, 30), base=slice(30, 31), bias=slice(31, 60), hands=slice(60, 66),
           kp=slice(66, 95), lag=slice(95, 96), payload=slice(96, 99))
-NO_RECOVERY = S.HandoffCommandCfg(rel_recover_envs=0.0)
+NO_RECOVERY = HandoffCommandCfg(rel_recover_envs=0.0)
 
 
 def test_domain_randomization_is_a_task_field_and_critic_only():
     from mjlab.asset_zoo.robots.unitree_g1.g1_constants import G1_ARTICULATION
-    assert S.StudentTaskCfg().domain_rand == DomainRandCfg() and DomainRandCfg().enabled
-    cfg = S.student_env_cfg(4, S.StudentTaskCfg(motion_reference=False))
+    assert StudentTaskCfg().domain_rand == DomainRandCfg() and DomainRandCfg().enabled
+    cfg = student_env_cfg(4, StudentTaskCfg(motion_reference=False))
     actor = cfg.observations["actor"].terms
-    assert list(actor) == ["frame"] and actor["frame"].func is S.student_frame and actor["frame"].history_length == 11
+    assert list(actor) == ["frame"] and actor["frame"].func is student_frame and actor["frame"].history_length == 11
     critic = cfg.observations["critic"].terms
     assert list(critic) == ["frame", "extras", "dr_params", "recover", "fall_delay"]
     assert critic["dr_params"].func is dr_params and critic["dr_params"].params["cfg"] == DomainRandCfg()
@@ -424,7 +437,7 @@ def test_domain_randomization_is_a_task_field_and_critic_only():
                  "actuation_delay"}
     assert dr_events | payloads <= set(cfg.events) and "base_com" not in cfg.events
     assert {a.delay_max_lag for a in cfg.scene.entities["robot"].articulation.actuators} == {4}
-    off = S.student_env_cfg(4, S.StudentTaskCfg(motion_reference=False, domain_rand=DomainRandCfg(enabled=False)))
+    off = student_env_cfg(4, StudentTaskCfg(motion_reference=False, domain_rand=DomainRandCfg(enabled=False)))
     assert not (dr_events | {"base_com"}) & set(off.events) and payloads <= set(off.events)
     assert "dr_params" in off.observations["critic"].terms        # same critic shape, nominal values
     assert {a.delay_max_lag for a in off.scene.entities["robot"].articulation.actuators} == {0}
@@ -436,7 +449,7 @@ def test_dr_params_in_the_critic_differ_across_envs_when_on():
     n = 8
     dr = DomainRandCfg()
     from mjlab.envs import ManagerBasedRlEnv
-    env = ManagerBasedRlEnv(cfg=S.student_env_cfg(n, S.StudentTaskCfg(motion_reference=False, command=NO_RECOVERY)),
+    env = ManagerBasedRlEnv(cfg=student_env_cfg(n, StudentTaskCfg(motion_reference=False, command=NO_RECOVERY)),
                             device="cpu")
     obs, _ = env.reset()
     assert obs["actor"].shape == (n, 11 * 107) and obs["critic"].shape == (n, 107 + 10 + 99)
@@ -459,7 +472,7 @@ def test_dr_params_in_the_critic_differ_across_envs_when_on():
         assert torch.equal(act._delay_buffer.current_lags.float(), lags)
     assert torch.equal(obs["critic"][:, CRITIC_DR][:, DR["lag"]].squeeze(-1) * dr.delay_max_lag, lags)
     # encoder bias: in the actor's joint positions (contract order), not in the critic's
-    ids = S.contract_joint_ids(env)
+    ids = contract_joint_ids(env)
     q_true = (robot.data.joint_pos - robot.data.default_joint_pos)[:, ids]
     assert torch.allclose(obs["actor"][:, -107:-107 + 29], q_true + robot.data.encoder_bias[:, ids], atol=1e-6)
     assert torch.allclose(obs["critic"][:, :29], q_true, atol=1e-6)
@@ -469,7 +482,7 @@ def test_dr_params_are_nominal_when_off():
     from mjlab.envs import ManagerBasedRlEnv
     n = 4
     dr = DomainRandCfg(enabled=False)
-    env = ManagerBasedRlEnv(cfg=S.student_env_cfg(n, S.StudentTaskCfg(motion_reference=False, command=NO_RECOVERY,
+    env = ManagerBasedRlEnv(cfg=student_env_cfg(n, StudentTaskCfg(motion_reference=False, command=NO_RECOVERY,
                                                                       domain_rand=dr)), device="cpu")
     obs, _ = env.reset()
     assert obs["actor"].shape == (n, 11 * 107) and obs["critic"].shape == (n, 107 + 10 + 99)
@@ -490,17 +503,17 @@ def test_trainer_no_dr_switch_and_resume_guard(tmp_path):
 
     from handoff_training.cli import _apply_run_options, add_parsers
     from handoff_training.rl.config import PpoCfg, TrainCfg
-    from handoff_training.rl.trainer import Trainer
+    from handoff_training.rl.student import make_student_trainer
 
     parser = argparse.ArgumentParser()
     add_parsers(parser.add_subparsers())
     args = parser.parse_args(["train", "student", "--no-dr", "--device", "cpu", "--out", "x"])
     assert not _apply_run_options(TrainCfg(), args)[0].domain_rand and TrainCfg().domain_rand
-    env = _env(S.StudentTaskCfg(motion_reference=False))
+    env = _env(StudentTaskCfg(motion_reference=False))
     ckpt = _fake_wbc_checkpoint(tmp_path / "wbc.pt", env)
     cfg = TrainCfg(distill="ablation", ablation="direct", wbc_teacher=str(ckpt), save_interval=100, domain_rand=False,
                    ppo=PpoCfg(num_envs=4, num_steps_per_env=3, num_learning_epochs=1, num_mini_batches=1))
-    tr = Trainer(cfg, tmp_path / "run")
+    tr = make_student_trainer(cfg, tmp_path / "run")
     critic = tr.env.get_observations()["critic"]
     assert critic.shape[1] == tr.critic.normalizer.mean.numel() == 107 + 10 + 99      # taken from the env
     assert torch.allclose(critic[:, CRITIC_DR], critic[:1, CRITIC_DR].expand(4, -1))
@@ -513,4 +526,4 @@ def test_trainer_no_dr_switch_and_resume_guard(tmp_path):
     torch.save(data, tmp_path / "run" / "model_1.pt")
     from handoff_training.errors import TrainingError
     with pytest.raises(TrainingError, match="117-D.*216-D"):
-        Trainer(cfg, tmp_path / "run", resume=True)
+        make_student_trainer(cfg, tmp_path / "run", resume=True)

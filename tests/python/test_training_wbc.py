@@ -14,7 +14,15 @@ sys.path.insert(0, str(ROOT / "training"))
 pytest.importorskip("mjlab")
 import torch  # noqa: E402
 
-from handoff_training.tasks import wbc_env as W  # noqa: E402
+from handoff_training.models.wbc_actor import WbcActor  # noqa: E402
+from handoff_training.rewards.stability import StabilityCfg  # noqa: E402
+from handoff_training.tasks.common.math import quat_error_vec, roll_pitch  # noqa: E402
+from handoff_training.tasks.wbc.config import (FRAME_DIM, KEY_BODIES, REF_DIM, REF_OFFSET,
+    WBC_REWARD_WEIGHTS, WbcTaskCfg)  # noqa: E402
+from handoff_training.tasks.wbc.env_cfg import wbc_env_cfg  # noqa: E402
+from handoff_training.tasks.wbc.observations import wbc_critic_extras  # noqa: E402
+from handoff_training.tasks.wbc.rewards import wbc_reward_terms  # noqa: E402
+from handoff_training.teachers.wbc_teacher import WbcTeacher, is_wbc_checkpoint  # noqa: E402
 from handoff_training.tasks.randomization import DomainRandCfg, randomization_events  # noqa: E402
 
 B1 = {
@@ -28,37 +36,37 @@ B1 = {
 
 
 def test_reward_table_is_appendix_b1():
-    assert W.WBC_REWARD_WEIGHTS == B1
-    terms = W.wbc_reward_terms(W.WbcTaskCfg())
+    assert WBC_REWARD_WEIGHTS == B1
+    terms = wbc_reward_terms(WbcTaskCfg())
     assert {k: t.weight for k, t in terms.items()} == B1
 
 
 def test_observation_layout():
-    assert W.FRAME_DIM == 29 + 29 + 2 + 3 + 29 + 2 + 1 + 2 + 1 + 29
-    assert (W.REF_OFFSET, W.REF_DIM) == (92, 35) and W.REF_OFFSET + W.REF_DIM == W.FRAME_DIM
-    assert len(W.KEY_BODIES) == 9
+    assert FRAME_DIM == 29 + 29 + 2 + 3 + 29 + 2 + 1 + 2 + 1 + 29
+    assert (REF_OFFSET, REF_DIM) == (92, 35) and REF_OFFSET + REF_DIM == FRAME_DIM
+    assert len(KEY_BODIES) == 9
     assert DomainRandCfg().obs_dim == 95 + 1 + 3
 
 
 def test_actor_history_conv_latent_and_reference():
-    actor = W.WbcActor()
+    actor = WbcActor()
     assert actor.cfg.history_length == 11 and actor.cfg.history_latent == 64 and actor.cfg.hidden == (512, 256, 128)
-    obs = torch.randn(5, 11 * W.FRAME_DIM)
+    obs = torch.randn(5, 11 * FRAME_DIM)
     mu, gate, _ = actor.forward_all(obs)
     assert mu.shape == (5, 29) and gate.shape == (5, 1)
     assert actor.net[0].in_features == 64 + 35
     # the current frame's reference block changes the action; older reference frames only via the conv
     obs2 = obs.clone()
-    obs2[:, -W.FRAME_DIM + W.REF_OFFSET:] += 1.0
+    obs2[:, -FRAME_DIM + REF_OFFSET:] += 1.0
     assert not torch.allclose(actor(obs), actor(obs2))
 
 
 def test_roll_pitch_and_quat_error():
     a = 0.3
     q = torch.tensor([[math.cos(a / 2), 0.0, math.sin(a / 2), 0.0]])      # pitch a
-    assert W._roll_pitch(q).tolist()[0] == pytest.approx([0.0, a], abs=1e-6)
+    assert roll_pitch(q).tolist()[0] == pytest.approx([0.0, a], abs=1e-6)
     ident = torch.tensor([[1.0, 0, 0, 0]])
-    assert W.quat_error_vec(q, ident).tolist()[0] == pytest.approx([0.0, a, 0.0], abs=1e-5)
+    assert quat_error_vec(q, ident).tolist()[0] == pytest.approx([0.0, a, 0.0], abs=1e-5)
 
 
 def test_domain_randomization_ranges_pinned_to_config():
@@ -82,14 +90,14 @@ def test_domain_randomization_ranges_pinned_to_config():
 
 
 def test_dr_parameters_are_critic_only():
-    cfg = W.wbc_env_cfg(4)
+    cfg = wbc_env_cfg(4)
     actor_terms = {t.func.__name__ for t in cfg.observations["actor"].terms.values()}
     critic = cfg.observations["critic"].terms
     assert actor_terms == {"wbc_frame"}
-    assert critic["extras"].func is W.wbc_critic_extras
+    assert critic["extras"].func is wbc_critic_extras
     assert {"base_mass", "pd_gains", "motor_strength", "hand_forces", "actuation_delay"} <= set(cfg.events)
     assert "com_in_support_polygon" not in cfg.rewards
-    stab = W.wbc_env_cfg(4, W.WbcTaskCfg(stability=W.StabilityCfg(enabled=True)))
+    stab = wbc_env_cfg(4, WbcTaskCfg(stability=StabilityCfg(enabled=True)))
     assert {"com_in_support_polygon", "ankle_hip_step", "angular_momentum_change"} <= set(stab.rewards)
 
 
@@ -105,8 +113,8 @@ def test_smoke_run_writes_a_distillation_teacher(tmp_path):
     assert "[train] it 2/2" in proc.stdout and "ETA" in proc.stdout
     ckpt = out / "model_2.pt"
     assert ckpt.is_file() and list((out / "tb").glob("events.out.tfevents.*"))
-    assert W.is_wbc_checkpoint(ckpt)
-    teacher = W.WbcTeacher(ckpt, num_envs=3)
+    assert is_wbc_checkpoint(ckpt)
+    teacher = WbcTeacher(ckpt, num_envs=3)
     p = {"joint_pos_rel": torch.zeros(3, 29), "joint_vel": torch.zeros(3, 29),
          "projected_gravity": torch.tensor([[0.0, 0.0, -1.0]]).repeat(3, 1), "base_ang_vel": torch.zeros(3, 3),
          "last_action": torch.zeros(3, 29)}

@@ -1,4 +1,6 @@
 """Ablation configs of the paper's Table 1a, each a named config: `handoff train NAME`.
+What a row configures: its distillation (distill/ablations.py) and its student env
+(rl/student.py `apply_ablation`).
 
 Each row is its parent plus a documented change (`CHANGES`), so the progression is data:
 
@@ -23,6 +25,9 @@ velocity axis per sample.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields, replace
+from typing import Literal
+
+from handoff_training.rl.config import TrainCfg
 
 
 @dataclass(frozen=True)
@@ -32,7 +37,7 @@ class AblationCfg:
     parent: str | None
     teachers: tuple[str, ...] = ("wbc",)
     experts: tuple[str, ...] = ("wbc",)
-    kl_layout: str = "full"                        # full: one term 0:29 -> wbc | body_arm: body blend + arm
+    kl_layout: Literal["full", "body_arm"] = "full"   # full: one term 0:29 -> wbc | body_arm: body blend + arm
     body_coef: tuple[float, float] = (0.4, 0.2)    # (start, end) cosine-annealed
     arm_coef: tuple[float, float] | None = None
     amp_coef: tuple[float, float] | None = None
@@ -76,77 +81,8 @@ def diff(a: AblationCfg, b: AblationCfg) -> dict:
             if f.name not in skip and getattr(a, f.name) != getattr(b, f.name)}
 
 
-# ----------------------------------------------------------------------------- what a row configures
-
-def distillation_cfg(ab: AblationCfg, num_updates: int = 60_000):
-    from handoff_training.distill.context import alpha_channel, recover_channel
-    from handoff_training.distill.loss import (ARM_SLICE, BODY_SLICE, NUM_ACTIONS, DistillationCfg, KLTermCfg,
-                                               TeacherCfg, TeacherWeight)
-    from handoff_training.distill.schedule import CosineScheduleCfg
-
-    sched = lambda c: CosineScheduleCfg(c[0], c[1], num_updates)
-    not_rec = dict(mask_channel="recover", mask_complement=True)
-    slices = {"wbc": (0, NUM_ACTIONS), "loco": BODY_SLICE, "amp": (0, NUM_ACTIONS)}
-    teachers = tuple(TeacherCfg(t, slices[t]) for t in ab.teachers)
-    if ab.kl_layout == "full":
-        terms = [KLTermCfg("body", (0, NUM_ACTIONS), (TeacherWeight("wbc"),), sched(ab.body_coef), **not_rec)]
-    elif ab.kl_layout == "body_arm":
-        terms = [KLTermCfg("body", BODY_SLICE, (TeacherWeight("wbc", "alpha", complement=True),
-                                               TeacherWeight("loco", "alpha")), sched(ab.body_coef), **not_rec),
-                 KLTermCfg("arm", ARM_SLICE, (TeacherWeight("wbc"),), sched(ab.arm_coef), **not_rec)]
-    else:
-        raise ValueError(f"kl_layout {ab.kl_layout!r}")
-    if ab.amp_coef is not None:
-        terms.append(KLTermCfg("amp", (0, NUM_ACTIONS), (TeacherWeight("amp"),), sched(ab.amp_coef),
-                               mask_channel="recover"))
-    lb = tuple(e for e in ("wbc", "loco") if e in ab.experts)
-    return DistillationCfg(experts=ab.experts, teachers=teachers,
-                           channels=(alpha_channel(0.1, 0.02), recover_channel()), terms=tuple(terms),
-                           load_balance_coef=ab.load_balance_coef, load_balance_experts=lb,
-                           routing_coef=ab.routing_coef, routing_expert="amp" if "amp" in ab.experts else None)
-
-
-def _axis_aligned_command():
-    import torch
-
-    from handoff_training.tasks.student_env import HandoffCommand, HandoffCommandCfg
-
-    class AxisAlignedCommand(HandoffCommand):
-        """Non-RandCmd: each sample keeps one of (vx, vy, wz) and zeroes the other two."""
-
-        def _resample_command(self, env_ids):
-            super()._resample_command(env_ids)
-            keep = torch.randint(0, 3, (len(env_ids),), device=self.device)
-            mask = torch.nn.functional.one_hot(keep, 3).to(self.command_buf.dtype)
-            self.command_buf[env_ids, 0:3] *= mask
-
-    from dataclasses import dataclass as _dc
-
-    @_dc(kw_only=True)
-    class AxisAlignedCommandCfg(HandoffCommandCfg):
-        def build(self, env):
-            return AxisAlignedCommand(self, env)
-
-    return AxisAlignedCommandCfg
-
-
-def apply_to_student_env(env_cfg, ab: AblationCfg):
-    """Student env of a row: command mode, recovery fraction, stability stack."""
-    from handoff_training.rewards.stability import StabilityCfg, add_stability_rewards
-
-    cmd = env_cfg.commands["handoff"]
-    kw = {f.name: getattr(cmd, f.name) for f in fields(cmd)}
-    kw["rel_recover_envs"] = ab.recover_fraction
-    cls = type(cmd) if ab.rand_cmd else _axis_aligned_command()
-    env_cfg.commands["handoff"] = cls(**kw)
-    if ab.stability:
-        add_stability_rewards(env_cfg, StabilityCfg(enabled=True))
-    return env_cfg
-
-
 def train_cfg(name: str, **overrides):
     """The student TrainCfg of a row (teacher checkpoints: TrainCfg.wbc_teacher etc.)."""
-    from handoff_training.rl.config import TrainCfg
     ab = resolve(name)
     return TrainCfg(task="student", distill="ablation", ablation=name, stability=ab.stability, **overrides)
 

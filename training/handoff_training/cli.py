@@ -8,6 +8,7 @@ import sys
 from dataclasses import replace
 
 from handoff_training.ablations import ABLATIONS
+from handoff_training.checkpoints import CheckpointError, find_checkpoint
 
 TASKS = ("student", "teacher-wbc", "teacher-loco", "teacher-recovery", *ABLATIONS)
 
@@ -83,7 +84,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         return _relaunch_data_parallel(args)
     from handoff_training.rl.config import TrainCfg
     from handoff_training.rl.teacher_runner import TEACHER_TASKS
-    from handoff_training.rl.trainer import Trainer
+    from handoff_training.rl.student import make_student_trainer
 
     # options that would otherwise be silently ignored by the task
     if getattr(args, "pure_distill", False) and (args.task in TEACHER_TASKS or args.task == "teacher-wbc"):
@@ -93,7 +94,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         print(f"error: --learning-rate applies to student, teacher-wbc and the ablation rows; {args.task} trains "
               "with rsl-rl's runner config", file=sys.stderr)
         return 2
-    if args.task == "teacher-wbc":   # PPO on the WBC motion-tracking task (tasks/wbc_env.py)
+    if args.task == "teacher-wbc":   # PPO on the WBC motion-tracking task (tasks/wbc/)
         return _train_wbc(args)
     if args.task in TEACHER_TASKS:   # rsl-rl runner (+ AMP for teacher-recovery)
         from handoff_training.rl.teacher_runner import train_teacher
@@ -113,9 +114,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     else:
         cfg = TrainCfg(task=args.task, distill=args.distill, stability=args.stability)
     cfg, device = _apply_run_options(cfg, args)
-    from handoff_training.export import find_checkpoint
     teachers = {k: str(find_checkpoint(v)) for k, v in (t.split("=", 1) for t in args.teacher)}
-    trainer = Trainer(cfg, args.out, device=device, resume=args.resume, teacher_checkpoints=teachers)
+    trainer = make_student_trainer(cfg, args.out, device=device, resume=args.resume, teacher_checkpoints=teachers)
     try:
         summary = trainer.learn()
     except KeyboardInterrupt:   # time budget (timeout --signal=INT) or Ctrl-C: keep what was learned
@@ -165,7 +165,7 @@ def _select_device(args: argparse.Namespace) -> str:
 
 def _train_wbc(args: argparse.Namespace) -> int:
     from handoff_training.rl.config import TrainCfg
-    from handoff_training.tasks.wbc_env import make_wbc_trainer
+    from handoff_training.rl.wbc import make_wbc_trainer
 
     cfg = TrainCfg(task="teacher-wbc", stability=args.stability)
     cfg, device = _apply_run_options(cfg, args)
@@ -183,14 +183,14 @@ def _train_wbc(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from handoff_training.export import ExportError, export_checkpoint, find_checkpoint
-
+    from handoff_training.export import ExportError, export_checkpoint
     from handoff_training.teachers.checkpoint_teacher import export_teacher, is_teacher_checkpoint
+
     try:
         ckpt = find_checkpoint(args.checkpoint)
         report = export_teacher(ckpt, args.output) if is_teacher_checkpoint(ckpt) else \
             export_checkpoint(args.checkpoint, args.output)
-    except (ExportError, OSError) as exc:
+    except (CheckpointError, ExportError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(json.dumps(report, indent=1))

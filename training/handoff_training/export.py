@@ -13,10 +13,11 @@ import yaml
 
 from handoff_tools.config_fields import load_yaml
 from handoff_tools.errors import HandoffError
-from handoff_tools.paths import ROBOT_YAML, STUDENT_TEMPLATE
+from handoff_tools.paths import ROBOT_YAML
+from handoff_training import checkpoints
+from handoff_training.contract import TEMPLATE
 from handoff_training.models.student import ActorMean, StudentActor, StudentCfg
 
-TEMPLATE = STUDENT_TEMPLATE
 PARITY_TOL = 1e-5
 METADATA_KEY = "handoff_contract"
 
@@ -25,20 +26,8 @@ class ExportError(HandoffError, RuntimeError):
     """A checkpoint that cannot be found or exported; the message names it."""
 
 
-def find_checkpoint(run_or_checkpoint: str | Path) -> Path:
-    """A .pt file, or the newest model_<iter>.pt in a run folder."""
-    path = Path(run_or_checkpoint)
-    if path.is_file():
-        return path
-    if path.is_dir():
-        ckpts = sorted(path.glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[-1]))
-        if ckpts:
-            return ckpts[-1]
-    raise ExportError(f"{path}: not a checkpoint and no model_*.pt inside")
-
-
 def load_actor(checkpoint: str | Path) -> tuple[StudentActor, dict]:
-    data = torch.load(str(checkpoint), map_location="cpu", weights_only=False)
+    data = checkpoints.load(checkpoint)
     cfg_dict = dict(data.get("student_cfg", {}))
     for key in ("backbone", "expert_hidden", "gate_hidden"):
         if key in cfg_dict:
@@ -99,7 +88,7 @@ def export_actor(actor: StudentActor, out: str | Path, name: str = "handoff-stud
 
 
 def export_checkpoint(run_or_checkpoint: str | Path, out: str | Path) -> dict:
-    ckpt = find_checkpoint(run_or_checkpoint)
+    ckpt = checkpoints.find_checkpoint(run_or_checkpoint)
     actor, data = load_actor(ckpt)
     report = export_actor(actor, out)
     report["checkpoint"] = str(ckpt)

@@ -12,12 +12,22 @@ runner (rsl-rl averages their gradients across GPUs); the WBC teacher and the st
 trainer (MoE student, context-gated KL; rl/distributed.py averages across GPUs) through
 `HandoffRunner`, which maps mjlab's runner config onto TrainCfg: seed, iterations, save
 interval, steps per env and the PPO numbers carry over; the actor/critic blocks of that config
-do not apply (the networks are the paper's, models/student.py and tasks/wbc_env.py). The full
+do not apply (the networks are the paper's, models/student.py and models/wbc_actor.py). The full
 three-teacher student needs teacher checkpoints: `training/scripts/paper_stage.sh student` or
 `handoff train student --distill handoff --teacher ...`. Checkpoints of every route are the same
 format, so `--teacher loco=DIR` and `handoff export` take either.
 """
 from __future__ import annotations
+
+from dataclasses import fields, replace
+
+from mjlab.tasks.registry import list_tasks, register_mjlab_task
+
+from handoff_training.rl.config import PpoCfg, TrainCfg
+from handoff_training.rl.student import distillation_cfg_for, make_student_trainer, student_env_cfg_for, student_task
+from handoff_training.rl.teacher_runner import TEACHER_TASKS, TeacherTask, _runner_class, runner_cfg_object
+from handoff_training.rl.wbc import make_wbc_trainer
+from handoff_training.tasks.wbc.env_cfg import wbc_env_cfg
 
 TASK_IDS = {"teacher-wbc": "Handoff-Teacher-WBC-G1", "teacher-loco": "Handoff-Teacher-Loco-G1",
             "teacher-recovery": "Handoff-Teacher-Recovery-G1", "student": "Handoff-Student-G1"}
@@ -26,9 +36,6 @@ PLAY_ENVS = 16
 
 def _train_cfg(agent: dict, task: str, num_envs: int):
     """mjlab's runner config (as a dict) -> our TrainCfg."""
-    from dataclasses import fields, replace
-
-    from handoff_training.rl.config import PpoCfg, TrainCfg
     algo = agent.get("algorithm", {})
     ppo = replace(PpoCfg(), num_envs=num_envs, num_steps_per_env=int(agent["num_steps_per_env"]),
                   **{f.name: algo[f.name] for f in fields(PpoCfg) if f.name in algo})
@@ -42,12 +49,8 @@ def _handoff_runner(task: str):
 
         def __init__(self, env, train_cfg: dict, log_dir: str | None = None, device: str = "cpu", **_):
             cfg = _train_cfg(train_cfg, task, env.num_envs)
-            if task == "teacher-wbc":
-                from handoff_training.tasks.wbc_env import make_wbc_trainer
-                self.trainer = make_wbc_trainer(cfg, log_dir, device=device, env=env)
-            else:
-                from handoff_training.rl.trainer import Trainer
-                self.trainer = Trainer(cfg, log_dir, device=device, env=env)
+            make = make_wbc_trainer if task == "teacher-wbc" else make_student_trainer
+            self.trainer = make(cfg, log_dir, device=device, env=env)
 
         def add_git_repo_to_log(self, *_):
             pass
@@ -64,17 +67,10 @@ def _handoff_runner(task: str):
 
 def _rl_cfg(task: str, iterations: int):
     """mjlab's runner config carrying our PPO numbers (appendix C.5)."""
-    from handoff_training.rl.config import PpoCfg
-    from handoff_training.rl.teacher_runner import TeacherTask, runner_cfg_object
     return runner_cfg_object(TeacherTask(task, None, None), PpoCfg(), iterations, 50)
 
 
 def register() -> None:
-    from mjlab.tasks.registry import list_tasks, register_mjlab_task
-
-    from handoff_training.rl.config import PpoCfg, TrainCfg
-    from handoff_training.rl.teacher_runner import TEACHER_TASKS, _runner_class, runner_cfg_object
-
     n = PpoCfg().num_envs
     for name, task_id in TASK_IDS.items():
         if task_id in list_tasks():
@@ -86,12 +82,10 @@ def register() -> None:
                                 runner_cls=_runner_class(name))
             continue
         if name == "teacher-wbc":
-            from handoff_training.tasks.wbc_env import wbc_env_cfg
             env, play = wbc_env_cfg(n), wbc_env_cfg(PLAY_ENVS)
         else:
-            from handoff_training.rl.trainer import _student_task, distillation_cfg_for, student_env_cfg_for
             cfg = TrainCfg()
-            task = _student_task(distillation_cfg_for(cfg), None, cfg.domain_rand)
+            task = student_task(distillation_cfg_for(cfg), None, cfg.domain_rand)
             env = student_env_cfg_for(cfg, task)
             play = student_env_cfg_for(TrainCfg(ppo=PpoCfg(num_envs=PLAY_ENVS)), task)
         register_mjlab_task(task_id=task_id, env_cfg=env, play_env_cfg=play,

@@ -20,16 +20,16 @@ def make_cfg(task: str, num_envs: int):
         from mjlab.tasks.velocity.config.g1.env_cfgs import unitree_g1_flat_env_cfg
         cfg = unitree_g1_flat_env_cfg()
     elif task == "student":
-        from handoff_training.tasks.student_env import student_env_cfg
+        from handoff_training.tasks.student.env_cfg import student_env_cfg
         cfg = student_env_cfg()
     elif task == "teacher-wbc":
-        from handoff_training.tasks.wbc_env import wbc_env_cfg
+        from handoff_training.tasks.wbc.env_cfg import wbc_env_cfg
         cfg = wbc_env_cfg()
     elif task == "teacher-loco":
-        from handoff_training.tasks.loco_env import loco_env_cfg
+        from handoff_training.tasks.loco.env_cfg import loco_env_cfg
         cfg = loco_env_cfg()
     elif task == "teacher-recovery":
-        from handoff_training.tasks.recovery_env import recovery_env_cfg
+        from handoff_training.tasks.recovery.env_cfg import recovery_env_cfg
         cfg = recovery_env_cfg()
     else:
         raise ValueError(f"unknown task {task}")

@@ -16,10 +16,6 @@ import sys
 from pathlib import Path
 
 
-def _iteration(path: Path) -> int:
-    return int(path.stem.split("_")[-1])
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("run")
@@ -28,16 +24,17 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args(argv)
     from handoff_tools.eval.velocity import VelocityProtocol, run_velocity
+    from handoff_training.checkpoints import iteration, run_checkpoints
     from handoff_training.export import export_checkpoint
 
-    ckpts = sorted((p for p in Path(args.run).glob("model_*.pt") if _iteration(p) % args.every == 0), key=_iteration)
+    ckpts = [p for p in run_checkpoints(args.run) if iteration(p) % args.every == 0]
     if not ckpts:
         print(f"error: no model_N.pt with N a multiple of {args.every} in {args.run}", file=sys.stderr)
         return 2
     out = Path(args.out)
     rows = []
     for ckpt in ckpts:
-        it = _iteration(ckpt)
+        it = iteration(ckpt)
         folder = out / f"model_{it}"
         result_path = folder / "velocity.json"
         if not result_path.exists():

@@ -108,6 +108,20 @@ def walker_whole_body_distillation_cfg(num_updates: int = 60_000) -> Distillatio
     return replace(body_only, teachers=(TeacherCfg("loco"),), terms=(*body_only.terms, arm))
 
 
+def loco_recovery_distillation_cfg(num_updates: int = 60_000) -> DistillationCfg:
+    """2-teacher run (no WBC teacher yet): body slice -> loco teacher on non-recovery samples,
+    whole action -> AMP teacher on recovery-flagged samples; 3 expert heads as in the full run,
+    routing loss onto the recovery expert; load balance on non-recovery samples."""
+    return DistillationCfg(
+        teachers=(TeacherCfg("loco", BODY_SLICE), TeacherCfg("amp")),
+        channels=(alpha_channel(0.1, 0.02), recover_channel()),
+        terms=(KLTermCfg("body", BODY_SLICE, (TeacherWeight("loco"),), CosineScheduleCfg(0.4, 0.2, num_updates),
+                         mask_channel="recover", mask_complement=True),
+               KLTermCfg("amp", (0, NUM_ACTIONS), (TeacherWeight("amp"),), CosineScheduleCfg(0.4, 0.2, num_updates),
+                         mask_channel="recover")),
+    )
+
+
 @dataclass
 class DistillationLoss:
     cfg: DistillationCfg

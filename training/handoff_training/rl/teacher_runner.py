@@ -19,8 +19,19 @@ from typing import Callable
 
 import torch
 
+from handoff_training import checkpoints
+from handoff_training.amp.discriminator import AmpCfg
+from handoff_training.contract import JOINT_NAMES
 from handoff_training.errors import TrainingError
 from handoff_training.rl.config import PpoCfg
+from handoff_training.tasks.loco.config import FRAME_DIM as LOCO_FRAME_DIM
+from handoff_training.tasks.loco.config import LocoTaskCfg
+from handoff_training.tasks.loco.env_cfg import loco_env_cfg
+from handoff_training.tasks.randomization import DomainRandCfg
+from handoff_training.tasks.recovery.config import FRAME_DIM as RECOVERY_FRAME_DIM
+from handoff_training.tasks.recovery.config import HISTORY as RECOVERY_HISTORY
+from handoff_training.tasks.recovery.config import RecoveryTaskCfg
+from handoff_training.tasks.recovery.env_cfg import recovery_env_cfg
 
 
 @dataclass(frozen=True)
@@ -34,13 +45,10 @@ class TeacherTask:
 
 def _domain_rand(on: bool):
     """C.5 randomisation on, or off with the critic's dr_params block kept at nominal values."""
-    from handoff_training.tasks.randomization import DomainRandCfg
     return DomainRandCfg(enabled=bool(on))
 
 
 def _recovery_cfg(num_envs: int, smoke: bool, domain_rand: bool = True):
-    from handoff_training.amp.discriminator import AmpCfg
-    from handoff_training.tasks.recovery_env import RecoveryTaskCfg, recovery_env_cfg
     task = RecoveryTaskCfg(num_envs=num_envs, domain_rand=_domain_rand(domain_rand))
     if smoke:   # 100k x 195 x 4 floats is ~300 MB: keep the smoke run small
         task = replace(task, amp=AmpCfg(replay_size=20_000, batch_size=512))
@@ -48,18 +56,15 @@ def _recovery_cfg(num_envs: int, smoke: bool, domain_rand: bool = True):
 
 
 def _recovery_meta() -> dict:
-    from handoff_training.tasks.recovery_env import FRAME_DIM, HISTORY
-    return {"obs": "recovery_frame", "frame_dim": FRAME_DIM, "history_length": HISTORY, "action_slice": [0, 29]}
+    return {"obs": "recovery_frame", "frame_dim": RECOVERY_FRAME_DIM, "history_length": RECOVERY_HISTORY, "action_slice": [0, 29]}
 
 
 def _loco_cfg(num_envs: int, smoke: bool, domain_rand: bool = True):
-    from handoff_training.tasks.loco_env import LocoTaskCfg, loco_env_cfg
     return loco_env_cfg(LocoTaskCfg(num_envs=num_envs, domain_rand=_domain_rand(domain_rand)))
 
 
 def _loco_meta() -> dict:
-    from handoff_training.tasks.loco_env import FRAME_DIM
-    return {"obs": "loco_frame", "frame_dim": FRAME_DIM, "history_length": 1, "action_slice": [0, 15]}
+    return {"obs": "loco_frame", "frame_dim": LOCO_FRAME_DIM, "history_length": 1, "action_slice": [0, 15]}
 
 
 TEACHER_TASKS: dict[str, TeacherTask] = {
@@ -99,7 +104,6 @@ def runner_cfg(task: TeacherTask, ppo: PpoCfg, iterations: int, save_interval: i
 
 def teacher_meta(task_name: str, env) -> dict:
     """The `handoff_teacher` block a checkpoint carries (checkpoint_teacher.py loads from it)."""
-    from handoff_training.tasks.student_env import JOINT_NAMES
     return {"task": task_name, "actor_obs_dim": int(env.get_observations()["actor"].shape[1]),
             "num_actions": int(env.num_actions), "hidden_dims": list(TEACHER_HIDDEN),
             "activation": "elu", "obs_normalization": True, "joint_names": list(JOINT_NAMES),
@@ -133,13 +137,9 @@ def _runner_class(task_name: str | None = None):
 def _check_teacher_critic(ckpt: Path, runner) -> None:
     """A clear error instead of a size mismatch when the critic observation changed since the
     checkpoint (teacher runs from before the critic got its 99-D dr_params block)."""
-    saved = torch.load(str(ckpt), map_location="cpu", weights_only=False).get("critic_state_dict", {})
+    saved = checkpoints.load(ckpt).get("critic_state_dict", {})
     own = getattr(runner.alg, "_raw_critic", runner.alg.critic).state_dict()
-    bad = [k for k, v in saved.items() if k in own and v.shape != own[k].shape]
-    if bad:
-        raise TrainingError(f"{ckpt}: its critic was built for another observation size than this env's "
-                         f"(e.g. before the dr_params block; {bad[0]}: {tuple(saved[bad[0]].shape)} vs "
-                         f"{tuple(own[bad[0]].shape)}): start a new run folder")
+    checkpoints.check_critic_shape(saved, own, ckpt, obs_key=None)
 
 
 def train_teacher(task_name: str, out: str | Path, smoke: bool = False, num_envs: int | None = None,
@@ -163,7 +163,7 @@ def train_teacher(task_name: str, out: str | Path, smoke: bool = False, num_envs
     save_every = save_interval or save_every
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    ckpts = sorted(out.glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[-1]))
+    ckpts = checkpoints.run_checkpoints(out)
     if resume and not ckpts:      # checked before the env is built: that takes a while
         raise TrainingError(f"--resume: {out} holds no model_*.pt to continue from "
                             "(run without --resume to start a fresh run)")
@@ -184,7 +184,7 @@ def train_teacher(task_name: str, out: str | Path, smoke: bool = False, num_envs
     steps = iters * ppo.num_steps_per_env * env.num_envs
     summary = {"task": task_name, "iterations": iters, "num_envs": env.num_envs, "domain_rand": bool(domain_rand),
                "env_steps_per_s_incl_learning": steps / wall, "wall_s": wall,
-               "checkpoint": str(sorted(out.glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[-1]))[-1])}
+               "checkpoint": str(checkpoints.run_checkpoints(out)[-1])}
     amp = getattr(env.unwrapped, "amp", None)
     if amp is not None:
         summary["amp_motion"] = {k: v for k, v in env.unwrapped.amp_motion_info.items() if k != "clips"}

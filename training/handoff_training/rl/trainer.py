@@ -10,141 +10,60 @@ the entropy bonus (rl/masking.py); they stay in the value loss and the distillat
 from __future__ import annotations
 
 import json
-import os
 import time
 from dataclasses import asdict
 from pathlib import Path
+from typing import Callable
 
 import torch
+from torch.utils.tensorboard import SummaryWriter
 
-from handoff_training.distill.loss import (DistillationLoss, handoff_distillation_cfg, walker_distillation_cfg,
-                                          walker_whole_body_distillation_cfg)
+from handoff_training import checkpoints
+from handoff_training.distill.loss import DistillationLoss
 from handoff_training.errors import TrainingError
-from handoff_training.models.student import Critic, StudentActor, StudentCfg
 from handoff_training.rl import distributed
 from handoff_training.rl.config import TrainCfg
 from handoff_training.rl.masking import clipped_surrogate, masked_entropy, normalize_advantages
 from handoff_training.tasks.delayed_fall import action_ignored
 
 
-def distillation_cfg_for(cfg: TrainCfg):
-    """The distillation (teachers, KL terms, context channels) a run config asks for."""
-    from handoff_training.teachers.checkpoint_teacher import loco_recovery_distillation_cfg
-    if cfg.ablation:
-        from handoff_training.ablations import distillation_cfg, resolve
-        return distillation_cfg(resolve(cfg.ablation), cfg.kl_anneal_updates)
-    return {"walker": walker_distillation_cfg, "walker-whole-body": walker_whole_body_distillation_cfg,
-            "handoff": handoff_distillation_cfg,
-            "loco-recovery": loco_recovery_distillation_cfg}[cfg.distill](cfg.kl_anneal_updates)
+def start_run(cfg: TrainCfg, out: str | Path, device: str = "cpu"):
+    """What every run does before it builds its env and networks: join the data-parallel group
+    (one process per GPU under a launcher: rl/distributed.py), seed this rank, make the run folder.
+    Returns (dist, device, out)."""
+    dist, device = distributed.init_from_env(device)
+    torch.manual_seed(cfg.seed + dist.rank)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    return dist, device, out
 
 
-def student_env_cfg_for(cfg: TrainCfg, task=None, rank: int = 0):
-    """The student env config of a run (ablation row / stability stack / fall-delay masks)."""
-    from handoff_training.tasks.student_env import finalize_rewards, student_env_cfg
-
-    if cfg.task != "student":
-        raise TrainingError(f"task '{cfg.task}' is not implemented yet (available: student)")
-    env_cfg = student_env_cfg(cfg.ppo.num_envs, task)
-    if cfg.ablation:
-        from handoff_training.ablations import apply_to_student_env, resolve
-        apply_to_student_env(env_cfg, resolve(cfg.ablation))
-    elif cfg.stability:
-        from handoff_training.rewards.stability import add_stability_rewards
-        add_stability_rewards(env_cfg)
-    finalize_rewards(env_cfg)      # terms added above get the fall-delay mask too
-    env_cfg.seed = cfg.seed + rank      # data-parallel ranks step different episodes
-    return env_cfg
-
-
-def _make_env(cfg: TrainCfg, device: str, task=None, rank: int = 0):
-    os.environ.setdefault("WANDB_MODE", "disabled")
-    from mjlab.envs import ManagerBasedRlEnv
-    from mjlab.rl import RslRlVecEnvWrapper
-    return RslRlVecEnvWrapper(ManagerBasedRlEnv(cfg=student_env_cfg_for(cfg, task, rank), device=device))
-
-
-def _student_task(dcfg, wbc_ckpt: str | None, domain_rand: bool = True):
-    """The student task for a distillation config. Recovery flags (and with them the fallen
-    resets) only where a recovery teacher supervises the flagged samples - without one they would
-    be unsupervised fallen robots; ablation rows set their own fraction on top. Motion clips only
-    when a trained WBC teacher is queried, and then the clip set it was trained on. `domain_rand`
-    False: no randomisation (TrainCfg.domain_rand, `--no-dr`)."""
-    from dataclasses import replace
-
-    from handoff_training.tasks.student_env import StudentTaskCfg
-    from handoff_training.tasks.wbc_env import checkpoint_motion_task, is_wbc_checkpoint
-
-    names = {t.name for t in dcfg.teachers}
-    task = StudentTaskCfg(motion_reference=False)
-    if "amp" not in names:
-        task = replace(task, command=replace(task.command, rel_recover_envs=0.0))
-    if "wbc" in names and wbc_ckpt and is_wbc_checkpoint(wbc_ckpt):
-        task = replace(task, motion_reference=True, motion=checkpoint_motion_task(wbc_ckpt))
-    if not domain_rand:
-        task = replace(task, domain_rand=replace(task.domain_rand, enabled=False))
-    return task
-
-
-def _check_critic_input(state: dict, critic, ckpt) -> None:
-    """A clear error instead of a shape mismatch when the critic observation changed since the
-    checkpoint (e.g. runs from before the student critic got the 99-D dr_params block)."""
-    own = critic.state_dict()
-    if any(k in own and v.shape != own[k].shape for k, v in state.items()):
-        have, want = state["normalizer.mean"].numel(), own["normalizer.mean"].numel()
-        raise TrainingError(f"{ckpt}: its critic takes a {have}-D observation, this env's critic gives {want}-D "
-                         "(the layout changed since, e.g. the dr_params block): start a new run folder")
+def no_context(env, device):
+    """The context of a task without the 10-D command term: zero command, nothing flagged."""
+    n = env.num_envs
+    return torch.zeros(n, 10, device=device), torch.zeros(n, dtype=torch.bool, device=device)
 
 
 class Trainer:
-    def __init__(self, cfg: TrainCfg, out: str | Path, device: str = "cpu", resume: bool = False,
-                 teacher_checkpoints: dict[str, str] | None = None, env=None) -> None:
-        """`env`: an already built RslRlVecEnvWrapper of this run's student env (mjlab's train
-        script builds it from the registered config); None builds it here."""
-        from torch.utils.tensorboard import SummaryWriter
+    """The PPO + distillation loop over one env, for whatever it is given to train: `actor` and
+    `critic`, the distillation loss `distill` with its `teachers` (name -> callable(proprio,
+    command) -> (mean, std), each with reset(done)), `context(env, device)` -> (command, recover
+    flags) that gates the KL terms, `proprio(env)` -> the teachers' input. Checkpoints carry
+    `kind` and `checkpoint_meta` (what a loader needs to rebuild the actor); `record` is written
+    as the run's train_cfg.json. rl/student.py and rl/wbc.py assemble the two runs."""
 
-        from handoff_training.tasks.student_env import JOINT_NAMES, proprio
-        from handoff_training.teachers.onnx_teacher import OnnxTeacher, OnnxTeacherCfg
-
-        # One process per GPU under a launcher (torchrun / torchrunx): see rl/distributed.py.
-        self.dist, device = distributed.init_from_env(device)
-        torch.manual_seed(cfg.seed + self.dist.rank)
-        self.cfg, self.device, self.out = cfg, device, Path(out)
-        self.out.mkdir(parents=True, exist_ok=True)
-        from handoff_training.teachers.checkpoint_teacher import CheckpointTeacher
-        dcfg = distillation_cfg_for(cfg)
-        wbc_ckpt = cfg.wbc_teacher or (teacher_checkpoints or {}).get("wbc")
-        self.env = env if env is not None else \
-            _make_env(cfg, device, _student_task(dcfg, wbc_ckpt, cfg.domain_rand), self.dist.rank)
-        self.proprio = proprio
-        base = self.env.unwrapped
-        obs = self.env.get_observations()
-        self.actor = StudentActor(StudentCfg(num_experts=dcfg.num_experts, init_std=cfg.student_init_std)).to(device)
-        assert obs["actor"].shape[1] == self.actor.cfg.obs_dim, obs["actor"].shape
-        self.critic = Critic(obs["critic"].shape[1]).to(device)
+    def __init__(self, cfg: TrainCfg, out: Path, env, actor, critic, distill: DistillationLoss, *, dist,
+                 device: str, teachers: dict | None = None, context: Callable = no_context,
+                 proprio: Callable | None = None, kind: str = "student", checkpoint_meta: dict | None = None,
+                 record: dict | None = None, resume: bool = False) -> None:
+        self.cfg, self.device, self.out, self.dist = cfg, device, Path(out), dist
+        self.env, self.actor, self.critic, self.distill = env, actor, critic, distill
+        self.teachers = teachers or {}
+        self.context, self.proprio = context, proprio
+        self.kind, self.checkpoint_meta = kind, dict(checkpoint_meta or {})
         self.opt = torch.optim.Adam(list(self.actor.parameters()) + list(self.critic.parameters()),
                                     lr=cfg.ppo.learning_rate)
         self.lr = cfg.ppo.learning_rate
-        self.distill = DistillationLoss(dcfg)
-        term = base.action_manager.get_term("joint_pos")
-        scale = torch.as_tensor(term._scale, dtype=torch.float32).reshape(-1)
-        scale = scale.expand(len(JOINT_NAMES)) if scale.numel() == 1 else scale
-        offset = torch.as_tensor(term._offset, dtype=torch.float32)
-        offset = offset[0] if offset.dim() > 1 else offset.expand(len(JOINT_NAMES))
-        self.teachers = {}
-        from handoff_training.tasks.wbc_env import WbcTeacher, env_reference_fn, is_wbc_checkpoint
-        for tc in dcfg.teachers:
-            if tc.name == "wbc" and wbc_ckpt and is_wbc_checkpoint(wbc_ckpt):   # handoff train teacher-wbc
-                # its reference terms: the clip frame the student env plays for it (term `motion`)
-                self.teachers["wbc"] = WbcTeacher(wbc_ckpt, base.num_envs, device,
-                                                  reference_fn=env_reference_fn(base, "motion"))
-            elif tc.name in (teacher_checkpoints or {}):   # a trained teacher (handoff train teacher-*)
-                self.teachers[tc.name] = CheckpointTeacher(teacher_checkpoints[tc.name], base, device)
-            elif tc.name == "loco":
-                self.teachers["loco"] = OnnxTeacher(OnnxTeacherCfg(std=cfg.teacher_std, action_slice=tc.action_slice),
-                                                    base.num_envs,
-                                                    scale.cpu(), offset.cpu(), JOINT_NAMES, device)
-            else:
-                raise TrainingError(f"teacher '{tc.name}' has no checkpoint yet: train it first")
         self.iteration = 0
         if resume:
             self._resume()
@@ -152,23 +71,23 @@ class Trainer:
         # rank 0 alone writes curves, checkpoints and progress
         self.writer = SummaryWriter(str(self.out / "tb")) if self.dist.main else None
         if self.dist.main:
-            (self.out / "train_cfg.json").write_text(json.dumps(asdict(cfg), indent=1))
+            (self.out / "train_cfg.json").write_text(json.dumps(record if record is not None else asdict(cfg),
+                                                                indent=1))
 
     # -------------------------------------------------------------- checkpoints
     def save(self) -> Path:
         path = self.out / f"model_{self.iteration}.pt"
         if not self.dist.main:
             return path
-        torch.save({"actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
+        torch.save({"kind": self.kind, "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
                     "optimizer": self.opt.state_dict(), "iter": self.iteration, "lr": self.lr,
-                    "student_cfg": asdict(self.actor.cfg), "train_cfg": asdict(self.cfg)}, path)
+                    "train_cfg": asdict(self.cfg), **self.checkpoint_meta}, path)
         return path
 
     def _resume(self) -> None:
-        from handoff_training.export import ExportError, find_checkpoint
         try:
-            ckpt = find_checkpoint(self.out)
-        except ExportError as exc:
+            ckpt = checkpoints.find_checkpoint(self.out)
+        except checkpoints.CheckpointError as exc:
             # Starting over here would silently discard the run the user asked to continue.
             raise TrainingError(f"--resume: {self.out} holds no model_*.pt to continue from "
                                 "(run without --resume to start a fresh run)") from exc
@@ -176,8 +95,8 @@ class Trainer:
 
     def load(self, ckpt) -> None:
         """Continue from a checkpoint of this run's kind (weights, optimizer, iteration, lr)."""
-        data = torch.load(ckpt, map_location=self.device, weights_only=False)
-        _check_critic_input(data["critic"], self.critic, ckpt)
+        data = checkpoints.load(ckpt, self.device)
+        checkpoints.check_critic_shape(data["critic"], self.critic.state_dict(), ckpt)
         self.actor.load_state_dict(data["actor"])
         self.critic.load_state_dict(data["critic"])
         self.opt.load_state_dict(data["optimizer"])
@@ -190,10 +109,6 @@ class Trainer:
         print(f"[train] resumed from {ckpt} (iteration {self.iteration}, lr {self.lr:.2e})", flush=True)
 
     # -------------------------------------------------------------- rollout
-    def _context(self):
-        cmd = self.env.unwrapped.command_manager.get_term("handoff")
-        return cmd.command.clone(), cmd.recover.clone()
-
     def _teacher_outputs(self):
         if not self.teachers:
             return {}
@@ -220,7 +135,7 @@ class Trainer:
                 # mean); PPO needs the sampled actions its surrogate scores.
                 act = mu if self.cfg.policy_gradient_coef == 0 else dist.sample()
                 val = self.critic(c_obs)
-                cmd, rec = self._context()
+                cmd, rec = self.context(self.env.unwrapped, self.device)
                 limp = action_ignored(self.env.unwrapped).to(self.device)   # this action will be ignored
                 for name, (m, s) in self._teacher_outputs().items():
                     teach[name].append(m)

@@ -15,17 +15,16 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from handoff_training.distill.context import alpha_channel, recover_channel
-from handoff_training.distill.loss import (BODY_SLICE, NUM_ACTIONS, DistillationCfg, KLTermCfg, TeacherCfg,
-                                           TeacherWeight)
-from handoff_training.distill.schedule import CosineScheduleCfg
+from handoff_training import checkpoints
+from handoff_training.tasks.loco.observations import loco_frame_from_proprio
+from handoff_training.tasks.recovery.observations import recovery_frame_from_proprio
 
 
 def load_teacher_actor(path: str | Path, device="cpu"):
     from rsl_rl.models import MLPModel
     from tensordict import TensorDict
 
-    data = torch.load(str(path), map_location=device, weights_only=False)
+    data = checkpoints.load(path, device)
     meta = (data.get("infos") or {}).get("handoff_teacher")
     if meta is None:
         raise ValueError(f"{path}: not a HANDOFF teacher checkpoint (no infos.handoff_teacher)")
@@ -62,9 +61,7 @@ class CheckpointTeacher:
     def frame(self, p: dict[str, torch.Tensor], command: torch.Tensor) -> torch.Tensor:
         twist = command[:, 0:3]
         if self.meta["obs"] == "recovery_frame":
-            from handoff_training.tasks.recovery_env import recovery_frame_from_proprio
             return recovery_frame_from_proprio(p, twist)
-        from handoff_training.tasks.loco_env import loco_frame_from_proprio
         gait = self.env.command_manager.get_term(self.command_name).gait_features()
         return loco_frame_from_proprio(p, twist, gait)
 
@@ -87,20 +84,6 @@ class CheckpointTeacher:
         obs = self.observation(p, command)
         mean = self.model(TensorDict({"actor": obs}, batch_size=[obs.shape[0]]))
         return mean, self.std
-
-
-def loco_recovery_distillation_cfg(num_updates: int = 60_000) -> DistillationCfg:
-    """2-teacher run (no WBC teacher yet): body slice -> loco teacher on non-recovery samples,
-    whole action -> AMP teacher on recovery-flagged samples; 3 expert heads as in the full run,
-    routing loss onto the recovery expert; load balance on non-recovery samples."""
-    return DistillationCfg(
-        teachers=(TeacherCfg("loco", BODY_SLICE), TeacherCfg("amp")),
-        channels=(alpha_channel(0.1, 0.02), recover_channel()),
-        terms=(KLTermCfg("body", BODY_SLICE, (TeacherWeight("loco"),), CosineScheduleCfg(0.4, 0.2, num_updates),
-                         mask_channel="recover", mask_complement=True),
-               KLTermCfg("amp", (0, NUM_ACTIONS), (TeacherWeight("amp"),), CosineScheduleCfg(0.4, 0.2, num_updates),
-                         mask_channel="recover")),
-    )
 
 
 def export_teacher(checkpoint: str | Path, out: str | Path, tol: float = 1e-5) -> dict:

@@ -1,0 +1,142 @@
+"""A student run: its env config (distillation, ablation row, stability stack, fall-delay masks),
+its teachers and networks, assembled into the Trainer."""
+from __future__ import annotations
+
+import os
+from dataclasses import asdict, fields, replace
+
+import torch
+
+from mjlab.envs import ManagerBasedRlEnv
+from mjlab.rl import RslRlVecEnvWrapper
+
+from handoff_training import ablations
+from handoff_training.ablations import AblationCfg
+from handoff_training.contract import JOINT_NAMES
+from handoff_training.distill.ablations import distillation_cfg as ablation_distillation_cfg
+from handoff_training.distill.loss import (DistillationLoss, handoff_distillation_cfg, loco_recovery_distillation_cfg,
+                                          walker_distillation_cfg, walker_whole_body_distillation_cfg)
+from handoff_training.errors import TrainingError
+from handoff_training.models.student import Critic, StudentActor, StudentCfg
+from handoff_training.rewards.stability import StabilityCfg, add_stability_rewards
+from handoff_training.rl.config import TrainCfg
+from handoff_training.rl.trainer import Trainer, start_run
+from handoff_training.tasks.student.commands import AxisAlignedCommandCfg, handoff_command
+from handoff_training.tasks.student.config import StudentTaskCfg
+from handoff_training.tasks.student.env_cfg import student_env_cfg
+from handoff_training.tasks.student.observations import proprio
+from handoff_training.tasks.student.rewards import finalize_rewards
+from handoff_training.teachers.checkpoint_teacher import CheckpointTeacher
+from handoff_training.teachers.onnx_teacher import OnnxTeacher, OnnxTeacherCfg
+from handoff_training.teachers.wbc_teacher import WbcTeacher, checkpoint_motion_task, env_reference_fn, is_wbc_checkpoint
+
+
+def distillation_cfg_for(cfg: TrainCfg):
+    """The distillation (teachers, KL terms, context channels) a run config asks for."""
+    if cfg.ablation:
+        return ablation_distillation_cfg(ablations.resolve(cfg.ablation), cfg.kl_anneal_updates)
+    return {"walker": walker_distillation_cfg, "walker-whole-body": walker_whole_body_distillation_cfg,
+            "handoff": handoff_distillation_cfg,
+            "loco-recovery": loco_recovery_distillation_cfg}[cfg.distill](cfg.kl_anneal_updates)
+
+
+def apply_ablation(env_cfg, ab: AblationCfg):
+    """Student env of a row: command mode, recovery fraction, stability stack."""
+    cmd = env_cfg.commands["handoff"]
+    kw = {f.name: getattr(cmd, f.name) for f in fields(cmd)}
+    kw["rel_recover_envs"] = ab.recover_fraction
+    cls = type(cmd) if ab.rand_cmd else AxisAlignedCommandCfg
+    env_cfg.commands["handoff"] = cls(**kw)
+    if ab.stability:
+        add_stability_rewards(env_cfg, StabilityCfg(enabled=True))
+    return env_cfg
+
+
+def student_env_cfg_for(cfg: TrainCfg, task=None, rank: int = 0):
+    """The student env config of a run (ablation row / stability stack / fall-delay masks)."""
+    if cfg.task != "student":
+        raise TrainingError(f"task '{cfg.task}' is not implemented yet (available: student)")
+    env_cfg = student_env_cfg(cfg.ppo.num_envs, task)
+    if cfg.ablation:
+        apply_ablation(env_cfg, ablations.resolve(cfg.ablation))
+    elif cfg.stability:
+        add_stability_rewards(env_cfg)
+    finalize_rewards(env_cfg)      # terms added above get the fall-delay mask too
+    env_cfg.seed = cfg.seed + rank      # data-parallel ranks step different episodes
+    return env_cfg
+
+
+def student_task(dcfg, wbc_ckpt: str | None, domain_rand: bool = True) -> StudentTaskCfg:
+    """The student task for a distillation config. Recovery flags (and with them the fallen
+    resets) only where a recovery teacher supervises the flagged samples - without one they would
+    be unsupervised fallen robots; ablation rows set their own fraction on top. Motion clips only
+    when a trained WBC teacher is queried, and then the clip set it was trained on. `domain_rand`
+    False: no randomisation (TrainCfg.domain_rand, `--no-dr`)."""
+    names = {t.name for t in dcfg.teachers}
+    task = StudentTaskCfg(motion_reference=False)
+    if "amp" not in names:
+        task = replace(task, command=replace(task.command, rel_recover_envs=0.0))
+    if "wbc" in names and wbc_ckpt and is_wbc_checkpoint(wbc_ckpt):
+        task = replace(task, motion_reference=True, motion=checkpoint_motion_task(wbc_ckpt))
+    if not domain_rand:
+        task = replace(task, domain_rand=replace(task.domain_rand, enabled=False))
+    return task
+
+
+def student_context(env, device):
+    """The KL terms' context: the 10-D command and the recovery flags."""
+    cmd = handoff_command(env)
+    return cmd.command.clone(), cmd.recover.clone()
+
+
+def _action_units(env) -> tuple[torch.Tensor, torch.Tensor]:
+    """The joint action term's scale and offset per joint (the walker teacher's output units)."""
+    term = env.action_manager.get_term("joint_pos")
+    scale = torch.as_tensor(term._scale, dtype=torch.float32).reshape(-1)
+    scale = scale.expand(len(JOINT_NAMES)) if scale.numel() == 1 else scale
+    offset = torch.as_tensor(term._offset, dtype=torch.float32)
+    offset = offset[0] if offset.dim() > 1 else offset.expand(len(JOINT_NAMES))
+    return scale, offset
+
+
+def student_teachers(cfg: TrainCfg, dcfg, env, device: str, wbc_ckpt: str | None,
+                     teacher_checkpoints: dict[str, str]) -> dict:
+    """The teachers a distillation config names, from their checkpoints (the walker: its ONNX)."""
+    scale, offset = _action_units(env)
+    teachers = {}
+    for tc in dcfg.teachers:
+        if tc.name == "wbc" and wbc_ckpt and is_wbc_checkpoint(wbc_ckpt):   # handoff train teacher-wbc
+            # its reference terms: the clip frame the student env plays for it (term `motion`)
+            teachers["wbc"] = WbcTeacher(wbc_ckpt, env.num_envs, device, reference_fn=env_reference_fn(env, "motion"))
+        elif tc.name in teacher_checkpoints:   # a trained teacher (handoff train teacher-*)
+            teachers[tc.name] = CheckpointTeacher(teacher_checkpoints[tc.name], env, device)
+        elif tc.name == "loco":
+            teachers["loco"] = OnnxTeacher(OnnxTeacherCfg(std=cfg.teacher_std, action_slice=tc.action_slice),
+                                           env.num_envs, scale.cpu(), offset.cpu(), JOINT_NAMES, device)
+        else:
+            raise TrainingError(f"teacher '{tc.name}' has no checkpoint yet: train it first")
+    return teachers
+
+
+def make_student_trainer(cfg: TrainCfg, out, device: str = "cpu", resume: bool = False,
+                         teacher_checkpoints: dict[str, str] | None = None, env=None) -> Trainer:
+    """PPO + context-gated KL on the student task. `env`: an already built RslRlVecEnvWrapper of
+    this run's student env (mjlab's train script builds it from the registered config); None
+    builds it here."""
+    dist, device, out = start_run(cfg, out, device)
+    teacher_checkpoints = teacher_checkpoints or {}
+    dcfg = distillation_cfg_for(cfg)
+    wbc_ckpt = cfg.wbc_teacher or teacher_checkpoints.get("wbc")
+    if env is None:
+        os.environ.setdefault("WANDB_MODE", "disabled")
+        env_cfg = student_env_cfg_for(cfg, student_task(dcfg, wbc_ckpt, cfg.domain_rand), dist.rank)
+        env = RslRlVecEnvWrapper(ManagerBasedRlEnv(cfg=env_cfg, device=device))
+    obs = env.get_observations()
+    actor = StudentActor(StudentCfg(num_experts=dcfg.num_experts, init_std=cfg.student_init_std)).to(device)
+    assert obs["actor"].shape[1] == actor.cfg.obs_dim, obs["actor"].shape
+    critic = Critic(obs["critic"].shape[1]).to(device)
+    distill = DistillationLoss(dcfg)
+    teachers = student_teachers(cfg, dcfg, env.unwrapped, device, wbc_ckpt, teacher_checkpoints)
+    return Trainer(cfg, out, env, actor, critic, distill, dist=dist, device=device, teachers=teachers,
+                   context=student_context, proprio=proprio, kind="student",
+                   checkpoint_meta={"student_cfg": asdict(actor.cfg)}, resume=resume)
