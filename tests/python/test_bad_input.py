@@ -358,3 +358,28 @@ def test_runtime_survives_malformed_lcm_traffic_and_counts_it(tmp_path, robot):
         assert expected in err, f"{expected!r} not in stderr:\n{err}"
     # the shutdown summary counts every drop
     assert f"({out['sent_garbage']} dropped" in err, err
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"command_text": "1e308,0,0"}, "--command: vx = 1e+308 is outside the policy's range"),
+    ({"command_text": "0,0,0,0.76,0.1,0.2,0.0,0.1,-0.2,9"}, "--command: prz = 9 is outside"),
+    ({"physics_hz": 5}, "--physics-hz: expected 100..10000 Hz"),
+    ({"report_path": "/proc/no/such/report.json"}, "--report /proc/no/such/report.json: cannot create"),
+    ({"log_path": "/"}, "--log /: is a directory"),
+])
+def test_sim_refuses_bad_options_before_anything_starts(options, message):
+    """Checked in `prepare`, before a process is launched: a long run is not lost at its end."""
+    from handoff_tools.sim.run import SimError, SimOptions, prepare
+
+    with pytest.raises(SimError) as info:
+        prepare(SimOptions(policy="holosoma-g1-wbc", duration_s=1.0, **options))
+    assert message in str(info.value)
+
+
+def test_sim_schedule_outside_the_ranges_is_refused(tmp_path):
+    from handoff_tools.sim.run import SimError, SimOptions, prepare
+
+    schedule = tmp_path / "s.yaml"
+    schedule.write_text("- {t: 0.0, command: [0, 0, 0]}\n- {t: 1.0, command: [0, 0, 7.5]}\n")
+    with pytest.raises(SimError, match="--schedule: wz = 7.5 is outside"):
+        prepare(SimOptions(policy="holosoma-g1-wbc", duration_s=1.0, command_text=None, schedule_path=str(schedule)))

@@ -69,6 +69,7 @@ FIRST_STATE_TIMEOUT_S = 20.0     # wall time to wait for the bridge's first stat
 STALL_TIMEOUT_S = 5.0            # wall time without a new state -> error
 POLICY_START_MARGIN_S = 10.0     # sim time beyond the stand-up duration to reach POLICY
 STOP_TIMEOUT_S = 5.0
+PHYSICS_HZ_RANGE = (100, 10000)
 # The id `handoff sim` sends as command_t / operator_t `source`: fixed, so lockstep logs replay
 # bit for bit (another planner on the same LCM picks its own).
 SESSION_SOURCE_ID = 0x68616E646F6666     # "handoff"
@@ -199,8 +200,13 @@ def prepare(options: SimOptions) -> PreparedSim:
     """Validate every input (raises SimError naming the flag) before anything is launched."""
     if not math.isfinite(options.duration_s) or options.duration_s <= 0:
         raise SimError(f"--duration: expected a positive number of seconds, got {options.duration_s}")
-    if options.physics_hz <= 0:
-        raise SimError(f"--physics-hz: expected a positive rate, got {options.physics_hz}")
+    if not PHYSICS_HZ_RANGE[0] <= options.physics_hz <= PHYSICS_HZ_RANGE[1]:
+        raise SimError(f"--physics-hz: expected {PHYSICS_HZ_RANGE[0]}..{PHYSICS_HZ_RANGE[1]} Hz, "
+                       f"got {options.physics_hz}")
+    for flag, path, kind in (("--report", options.report_path, "file"), ("--log", options.log_path, "file"),
+                             ("--render", options.render_dir, "dir")):
+        if path:
+            check_output_path(flag, Path(path), kind)
     if options.transport not in TRANSPORTS:
         raise SimError(f"--transport: expected one of {TRANSPORTS}, got {options.transport!r}")
     if options.transport == "dds" and Path(options.runtime_config) == DEFAULT_RUNTIME_CONFIG:
@@ -234,10 +240,41 @@ def prepare(options: SimOptions) -> PreparedSim:
             source = FixedCommand(parse_command_text(options.command_text or "0,0,0", hold))
     except CommandError as exc:
         raise SimError(str(exc)) from exc
+    if source is not None:
+        where = "--schedule" if options.schedule_path else "--command"
+        commands = [step.command for step in source.steps] if isinstance(source, Schedule) else [source.command]
+        for command in commands:
+            check_in_ranges(command, contract.command.ranges, where)
     url = str((runtime_config.get("transport") or {}).get("url", "udpm://239.255.76.67:7667?ttl=0"))
     first = source.command_at(0.0) if source is not None else tuple(hold)
     return PreparedSim(options, robot, Path(robot_path), contract, Path(contract_path), runtime_config,
                        Topics.from_runtime_config(runtime_config_path), url, source, first)
+
+
+COMMAND_NAMES = ("vx", "vy", "wz", "z", "plx", "ply", "plz", "prx", "pry", "prz")
+
+
+def check_in_ranges(command, ranges, where: str) -> None:
+    """The runtime would clamp a command outside the contract's ranges; a user's command line
+    is refused instead, so what runs is what was asked for."""
+    for name, value, (lo, hi) in zip(COMMAND_NAMES, command, ranges):
+        if not lo <= value <= hi:
+            raise SimError(f"{where}: {name} = {value:g} is outside the policy's range [{lo:g}, {hi:g}]")
+
+
+def check_output_path(flag: str, path: Path, kind: str) -> None:
+    """Fail before the run, not after it, when an output cannot be written."""
+    target_dir = path if kind == "dir" else path.parent
+    if kind == "file" and path.is_dir():
+        raise SimError(f"{flag} {path}: is a directory")
+    if kind == "dir" and path.exists() and not path.is_dir():
+        raise SimError(f"{flag} {path}: exists and is not a directory")
+    try:
+        target_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise SimError(f"{flag} {path}: cannot create {target_dir} ({exc.strerror})") from None
+    if not os.access(target_dir, os.W_OK | os.X_OK):
+        raise SimError(f"{flag} {path}: {target_dir} is not writable")
 
 
 def check_binaries() -> None:
