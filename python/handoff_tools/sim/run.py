@@ -387,6 +387,7 @@ class SimSession:
         self.policy_start_t: float | None = None
         self.telemetry_tick = -1
         self.pending_states: collections.deque = collections.deque()
+        self._velocity_sum, self._velocity_count, self._velocity_tick = [0.0, 0.0, 0.0], 0, None
         # This session's planner and operator identity on LCM; the runtime locks onto one
         # command source, and each message kind counts its own sequence.
         self.source_id = SESSION_SOURCE_ID
@@ -657,9 +658,11 @@ class SimSession:
         if command_due:
             self._publish_command(command, utime)
             st.next_command_t = t + COMMAND_PERIOD_S
-        if self.opts.progress and t >= st.next_progress_t and st.damp_ticks_left < 0:
-            self._print_progress(t, command)
-            st.next_progress_t += PROGRESS_PERIOD_S
+        if self.opts.progress:
+            self._accumulate_velocity(msg)
+            if t >= st.next_progress_t and st.damp_ticks_left < 0:
+                self._print_progress(t, command)
+                st.next_progress_t += PROGRESS_PERIOD_S
         if st.damp_ticks_left >= 0:
             st.damp_ticks_left -= 1
             return st.damp_ticks_left < 0
@@ -668,15 +671,28 @@ class SimSession:
             return True
         return False
 
-    def _print_progress(self, t: float, command) -> None:
+    def _accumulate_velocity(self, msg) -> None:
+        """Sum the yaw-frame velocity of every new state since the last status line."""
         from handoff_tools.sim.report import tilt_and_yaw
 
-        msg = self.last_state
+        if msg.tick == self._velocity_tick:
+            return
+        self._velocity_tick = msg.tick
         _, yaw = tilt_and_yaw(msg.imu_quat)
         c, s = math.cos(yaw), math.sin(yaw)
-        vx = c * msg.base_lin_vel[0] + s * msg.base_lin_vel[1]
-        vy = -s * msg.base_lin_vel[0] + c * msg.base_lin_vel[1]
-        print(f"[sim] t={t:.1f} s  vx={vx:+.2f} m/s vy={vy:+.2f} m/s wz={msg.imu_gyro[2]:+.2f} rad/s  "
+        v = (c * msg.base_lin_vel[0] + s * msg.base_lin_vel[1], -s * msg.base_lin_vel[0] + c * msg.base_lin_vel[1],
+             msg.imu_gyro[2])
+        self._velocity_sum = [a + b for a, b in zip(self._velocity_sum, v)]
+        self._velocity_count += 1
+
+    def _print_progress(self, t: float, command) -> None:
+        """The mean over the last second: one sample a second would land on the same gait
+        phase every time (the gait period is about 1 s) and show its sway as drift."""
+        n = max(self._velocity_count, 1)
+        vx, vy, wz = (v / n for v in self._velocity_sum)
+        self._velocity_sum, self._velocity_count = [0.0, 0.0, 0.0], 0
+        msg = self.last_state
+        print(f"[sim] t={t:.1f} s  mean of the last second: vx={vx:+.2f} m/s vy={vy:+.2f} m/s wz={wz:+.2f} rad/s  "
               f"z={msg.base_pos[2]:.2f} m  (cmd {command[0]:+.2f}, {command[1]:+.2f}, {command[2]:+.2f})", flush=True)
 
     def _finish(self) -> dict | None:
