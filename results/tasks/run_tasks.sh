@@ -23,14 +23,14 @@ for name in "${TASKS[@]}"; do
   n=${#frames[@]}
   picks=()
   for i in 0 1 2 3 4 5; do picks+=("${frames[$(( i * (n - 1) / 5 ))]}"); done   # six spread over the rollout
-  # Re-encoded with a 64-colour palette so the folder stays small (< 400 kB with the mp4).
+  # Re-encoded with a 48-colour palette so the folder stays small (< 400 kB with the mp4).
   .venv/bin/python - "$OUT/$name/render" "${picks[@]}" <<'PY'
 import sys
 from pathlib import Path
 from PIL import Image
 out = Path(sys.argv[1])
 for src in sys.argv[2:]:
-    Image.open(src).convert("RGB").quantize(64).save(out / Path(src).name, optimize=True)
+    Image.open(src).convert("RGB").quantize(48).save(out / Path(src).name, optimize=True)
 PY
   if [ -f "$SCRATCH/$name/render/seed0/rollout.mp4" ]; then
     cp "$SCRATCH/$name/render/seed0/rollout.mp4" "$OUT/$name/render/"
