@@ -14,11 +14,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
 from handoff_tools.errors import HandoffError
 from handoff_tools.paths import REPO_ROOT, ROBOT_YAML
+from handoff_tools.provenance import set_command, version_text
 
 DEFAULT_ROBOT = ROBOT_YAML
 
@@ -160,7 +162,7 @@ def cmd_demo(args: argparse.Namespace, argv: list[str]) -> int:
 
 
 def cmd_log_report(args: argparse.Namespace) -> int:
-    from handoff_tools.sim.report import Topics, plot_velocity, report_from_log, write_report
+    from handoff_tools.sim.report import Topics, report_from_log, write_report_files
 
     if not Path(args.log).is_file():
         print(f"error: log not found: {args.log}", file=sys.stderr)
@@ -171,20 +173,47 @@ def cmd_log_report(args: argparse.Namespace) -> int:
         print(f"error: {args.log}: {exc}", file=sys.stderr)
         return 2
     if args.out:
-        write_report(report, args.out)
-        plot_velocity(report, Path(args.out).with_suffix(".png"))
-        print(f"wrote {args.out}")
+        for path in write_report_files(report, args.out):
+            print(f"wrote {path}")
     else:
         summary = {k: v for k, v in report.items() if k != "series"}
         print(json.dumps(summary, indent=1))
     return 0
 
 
+class DefaultsHelpFormatter(argparse.HelpFormatter):
+    """Every option's help ends with its default, unless the help already names it or there is
+    none worth showing (None, False, an empty list)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if show_default(action) and "default" not in text:
+            text += " (default: %(default)s)"
+        return text
+
+
+def show_default(action: argparse.Action) -> bool:
+    """Whether `action` has a default a reader needs to see."""
+    if action.default in (None, False, argparse.SUPPRESS, [], ()) or action.help == argparse.SUPPRESS:
+        return False
+    return bool(action.option_strings) or action.nargs in (argparse.OPTIONAL, argparse.ZERO_OR_MORE)
+
+
+class Parser(argparse.ArgumentParser):
+    """ArgumentParser with the defaults shown; subparsers take this class, so the whole tree does."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", DefaultsHelpFormatter)
+        super().__init__(*args, **kwargs)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from handoff_tools.sim.demo import add_demo_arguments
     from handoff_tools.sim.run import DEFAULT_RUNTIME_CONFIG, add_sim_arguments
 
-    parser = argparse.ArgumentParser(prog="handoff", description="HANDOFF whole-body control tools")
+    parser = Parser(prog="handoff", description="HANDOFF whole-body control tools")
+    parser.add_argument("--version", action="version", version=version_text(),
+                        help="print the version (and the git commit when run from a checkout) and exit")
     sub = parser.add_subparsers(dest="subcommand", required=True)
 
     policy = sub.add_parser("policy", help="policy contracts").add_subparsers(dest="policy_command", required=True)
@@ -201,9 +230,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     log = sub.add_parser("log", help="LCM logs").add_subparsers(dest="log_command", required=True)
     report = log.add_parser("report", help="compute the run report from a log")
-    report.add_argument("log", metavar="FILE.lcmlog")
-    report.add_argument("--out", default=None, help="write the JSON (and a .png plot) here instead of printing")
-    report.add_argument("--runtime-config", default=str(DEFAULT_RUNTIME_CONFIG), help="for the topic names")
+    report.add_argument("log", metavar="FILE.lcmlog", help="an LCM log written by `handoff sim --log`")
+    report.add_argument("--out", default=None, metavar="FILE.json",
+                        help="write the JSON and its velocity plot (FILE.png) instead of printing a summary")
+    report.add_argument("--runtime-config", default=str(DEFAULT_RUNTIME_CONFIG),
+                        help="runtime settings YAML, for the topic names")
     __import__("handoff_tools.log.cli", fromlist=["cli"]).add_log_commands(log, str(DEFAULT_RUNTIME_CONFIG))
     __import__("handoff_tools.motion.cli", fromlist=["cli"]).add_motion_parser(sub)  # handoff motion ...
     sys.path.append(str(REPO_ROOT / "training"))  # handoff train / export (training/handoff_training/cli.py)
@@ -216,14 +247,46 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = build_parser().parse_args(argv)
-    args.argv = argv          # commands that re-run themselves (a private network namespace, --gpus N)
     try:
-        return _dispatch(args, argv)
+        args = build_parser().parse_args(argv)     # --help and --version print here
+    except SystemExit:
+        try:
+            sys.stdout.flush()
+        except BrokenPipeError:
+            return _quiet_pipe()
+        raise
+    except BrokenPipeError:
+        return _quiet_pipe()
+    args.argv = argv          # commands that re-run themselves (a private network namespace, --gpus N)
+    set_command(argv, reexecuted=getattr(args, "netns", None) == "inside")   # for the reports' provenance
+    try:
+        return _flushed(_dispatch(args, argv))
     except HandoffError as exc:
         # A subcommand that has no handler of its own for a user error still ends in one line.
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        return _quiet_pipe()
+
+
+def _flushed(code: int) -> int:
+    """`code`, once stdout is flushed: a reader that closed the pipe is found here, inside
+    main's handler, and not by the interpreter at exit."""
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        return _quiet_pipe()
+    return code
+
+
+def _quiet_pipe() -> int:
+    """The reader stopped early (`| head`): nothing more to say, and not an error. Python
+    flushes stdout again at exit and would report the same broken pipe there, so stdout goes
+    to /dev/null first."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
+    return 0
 
 
 def _dispatch(args: argparse.Namespace, argv: list[str]) -> int:

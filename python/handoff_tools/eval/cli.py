@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 
 from handoff_tools.eval.parallel import ADAPTERS, COP_FILTER_SETTINGS
@@ -21,11 +22,14 @@ from handoff_tools.eval.parallel import ADAPTERS, COP_FILTER_SETTINGS
 
 def _target_options(p) -> None:
     """The workspace protocol's target-set options, shared by a controller's run and the bound's."""
-    p.add_argument("--discovery", type=int, default=2000)
-    p.add_argument("--accuracy", type=int, default=400)
-    p.add_argument("--seed", type=int, default=42)
-    p.add_argument("--pairing", choices=["mirrored", "independent"], default="mirrored")
-    p.add_argument("--hull-points", choices=["targets_feasible", "reached_feasible"], default="targets_feasible")
+    p.add_argument("--discovery", type=int, default=2000, metavar="N",
+                   help="discovery targets, uniform in the box (they define the hull)")
+    p.add_argument("--accuracy", type=int, default=400, metavar="M", help="accuracy targets (Feas. is over them)")
+    p.add_argument("--seed", type=int, default=42, help="seed of the target draws")
+    p.add_argument("--pairing", choices=["mirrored", "independent"], default="mirrored",
+                   help="mirrored: the right target is the left one with y negated; independent: drawn apart")
+    p.add_argument("--hull-points", choices=["targets_feasible", "reached_feasible"], default="targets_feasible",
+                   help="the hull over the targets of feasible trials, or over the positions the wrists reached")
     p.add_argument("--accuracy-targets", choices=["discovered-hull", "uniform-box"], default="discovered-hull",
                    help="discovered-hull (default): accuracy targets drawn inside the hull the discovery trials "
                         "reached feasibly, Feas. over them; uniform-box: uniform in the box like discovery")
@@ -57,10 +61,12 @@ def add_eval_parser(sub) -> None:
 
     v = evs.add_parser("velocity", help="per-axis velocity sweep")
     common(v)
-    v.add_argument("--points-per-axis", type=int, default=20)
-    v.add_argument("--warmup", type=float, default=1.0)
-    v.add_argument("--settle", type=float, default=2.0)
-    v.add_argument("--measure", type=float, default=3.0)
+    v.add_argument("--points-per-axis", type=int, default=20, metavar="N",
+                   help="commands per axis, evenly spaced over [-1, 1] (m/s or rad/s)")
+    v.add_argument("--warmup", type=float, default=1.0, metavar="S", help="seconds at zero command after stand-up")
+    v.add_argument("--settle", type=float, default=2.0, metavar="S",
+                   help="seconds at the command before measuring")
+    v.add_argument("--measure", type=float, default=3.0, metavar="S", help="measurement window (s)")
 
     w = evs.add_parser("workspace", help="robust bilateral workspace")
     common(w)
@@ -82,13 +88,15 @@ def add_eval_parser(sub) -> None:
     _target_options(k)
 
     r = evs.add_parser("report", help="Markdown + HTML table of result directories")
-    r.add_argument("dirs", nargs="+", metavar="DIR")
+    r.add_argument("dirs", nargs="+", metavar="DIR",
+                   help="result folders (velocity.json / workspace.json) or folders of them, e.g. results/")
     r.add_argument("--out", default=None, help="where report.md/html go (default the first result folder)")
 
     t = evs.add_parser("throughput", help="episode vs raw MuJoCo stepping rate")
-    t.add_argument("--policy", default="holosoma-g1-walk")
-    t.add_argument("--seconds", type=float, default=10.0)
-    t.add_argument("--adapter", choices=ADAPTERS, default="none")
+    t.add_argument("--policy", default="holosoma-g1-walk", help="registered name or contract path")
+    t.add_argument("--seconds", type=float, default=10.0, help="sim seconds each process steps")
+    t.add_argument("--adapter", choices=ADAPTERS, default="none",
+                   help="ik: differential-IK arms (compiled head); ik-mink: the same IK through mink")
     t.add_argument("--workers", type=int, default=2, help="concurrent processes (the protocol uses 2)")
 
 
@@ -97,6 +105,19 @@ def _protocol(args, **dynamics):
     return WorkspaceProtocol(discovery=args.discovery, accuracy=args.accuracy, seed=args.seed, pairing=args.pairing,
                              hull_points=args.hull_points, accuracy_targets=args.accuracy_targets,
                              combine=args.combine, **dynamics)
+
+
+# What a workspace run leaves in its folder (resumable: the trials CSV and the run's identity).
+WORKSPACE_FILES = ("workspace.json", "workspace_hull.png", "workspace_trials.csv", "workspace_run.json")
+
+
+def _wrote(folder: Path, *names: str, since: float = 0.0) -> None:
+    """Name the files this command wrote in `folder`: those there and modified after `since`
+    (a reused kinematic bound is left as it was)."""
+    for name in names:
+        path = folder / name
+        if path.is_file() and path.stat().st_mtime >= since:
+            print(f"wrote {path}")
 
 
 SUMMARY_KEYS = ("feasible_frac", "hull_vol_m3", "robust_ws_m3", "hull_reason", "trials", "trials_expected", "complete")
@@ -110,10 +131,12 @@ def _run(args: argparse.Namespace) -> int:
                                             settle_s=args.settle, measure_s=args.measure), args.workers,
                            cop_filter=args.cop_filter, fixed_arm_targets=args.fixed_arm_targets, label=args.label)
         print(json.dumps({"mae": rep["mae"], "mae_of_mean": rep["mae_of_mean"], "falls": rep["falls"]}))
+        _wrote(Path(args.out), "velocity.json", "velocity.png")
         return 0
     if args.eval_command == "workspace":
         from handoff_tools.eval.workspace import run_workspace
         bound = args.kinematic_bound
+        start = time.time()
         bound = None if bound == "none" else Path(bound) if bound else Path(args.out) / "kinematic_bound"
         rep = run_workspace(args.policy, args.out, args.adapter,
                             _protocol(args, target_ramp_s=args.target_ramp, early_stop=args.early_stop),
@@ -121,18 +144,22 @@ def _run(args: argparse.Namespace) -> int:
                             score_only=args.score_only, cop_filter=args.cop_filter,
                             fixed_arm_targets=args.fixed_arm_targets, label=args.label, kinematic_bound=bound)
         print(json.dumps({k: rep[k] for k in (*SUMMARY_KEYS, "kinematic_bound") if k in rep}))
+        _wrote(Path(args.out), *WORKSPACE_FILES)
+        if bound is not None:
+            _wrote(bound, *WORKSPACE_FILES, since=start)
         return 0
     if args.eval_command == "kinematic-bound":
         from handoff_tools.eval.kinematic import run_kinematic_bound
         rep = run_kinematic_bound(args.out, _protocol(args), args.workers, fresh=args.fresh,
                                   score_only=args.score_only)
         print(json.dumps({k: rep[k] for k in SUMMARY_KEYS}))
+        _wrote(Path(args.out), *WORKSPACE_FILES)
         return 0
     if args.eval_command == "report":
         from handoff_tools.eval.report import write_report
         md, html = write_report(args.dirs, args.out)
         print(md.read_text())
-        print(f"wrote {md} and {html}")
+        _wrote(md.parent, md.name, html.name)
         return 0
     if args.eval_command == "throughput":
         from handoff_tools.eval.throughput import measure_throughput_parallel

@@ -4,21 +4,21 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
 
 def add_log_commands(log_sub, default_runtime_config: str) -> None:
     summary = log_sub.add_parser("summary", help="latency, overruns, tick gaps (drops), safety events of a log")
-    summary.add_argument("log", metavar="FILE.lcmlog")
+    summary.add_argument("log", metavar="FILE.lcmlog", help="an LCM log written by `handoff sim --log`")
     summary.add_argument("--json", action="store_true", help="print JSON instead of text")
     summary.add_argument("--runtime-config", default=default_runtime_config, help="topic names and tracker rate")
     summary.set_defaults(log_func=cmd_summary)
     plot = log_sub.add_parser("plot", help="commanded vs realized velocity and controller timing plots")
-    plot.add_argument("log", metavar="FILE.lcmlog")
+    plot.add_argument("log", metavar="FILE.lcmlog", help="an LCM log written by `handoff sim --log`")
     plot.add_argument("--out", default=None, help="PNG path (default: next to the log); also writes *_timing.png")
-    plot.add_argument("--runtime-config", default=default_runtime_config, help="topic names")
+    plot.add_argument("--runtime-config", default=default_runtime_config,
+                      help="topic names and tracker rate (the tick budget)")
     plot.set_defaults(log_func=cmd_plot)
 
 
@@ -47,19 +47,7 @@ def cmd_summary(args: argparse.Namespace) -> int:
     except (OSError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    return _print_to_pipe(json.dumps(summary, indent=1) if args.json else format_summary(summary))
-
-
-def _print_to_pipe(text: str) -> int:
-    """Print `text`; a reader that stops early (`| head`) ends the command quietly."""
-    try:
-        print(text)
-        sys.stdout.flush()       # here, not at exit, so a closed pipe is caught below
-    except BrokenPipeError:
-        # Python flushes stdout again at exit and would report the same broken pipe there.
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        os.close(devnull)
+    print(json.dumps(summary, indent=1) if args.json else format_summary(summary))   # a closed pipe: cli.main
     return 0
 
 
@@ -67,9 +55,9 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from handoff_tools.log.summary import plot_log
 
     try:
-        topics, _ = _inputs(args)
+        topics, rate = _inputs(args)
         out = Path(args.out) if args.out else Path(args.log).with_suffix(".png")
-        written = plot_log(args.log, out, topics)
+        written = plot_log(args.log, out, topics, rate)
     except (OSError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -174,9 +174,11 @@ def summarize_log(path: str | Path, topics: Topics = Topics(), tracker_rate_hz: 
     return summary
 
 
-def plot_log(path: str | Path, out: str | Path, topics: Topics = Topics()) -> list[Path]:
+def plot_log(path: str | Path, out: str | Path, topics: Topics = Topics(),
+             tracker_rate_hz: float = 500.0) -> list[Path]:
     """OUT.png: commanded vs realized velocity (sim/report.py's plot; needs robot_state_t);
-    OUT_timing.png: controller tick time and telemetry period over the run."""
+    OUT_timing.png: controller tick time and telemetry period over the run against the tick
+    budget (one tracker period), and the tick-time distribution."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -186,25 +188,44 @@ def plot_log(path: str | Path, out: str | Path, topics: Topics = Topics()) -> li
     check_lcm_log(path)
     physics = read_log(path, topics)
     if physics.states:
-        plot_velocity(build_report(physics), out)
-        written.append(out)
+        written.append(plot_velocity(build_report(physics), out))
     timing = read_timing(path, topics)
     utime = np.asarray(timing.telemetry_utime, np.int64)
     if utime.size > 1:
+        budget_ms = 1e3 / tracker_rate_hz
+        budget = dict(color="tab:red", linestyle="--", linewidth=1.0,
+                      label=f"budget {budget_ms:g} ms (one {tracker_rate_hz:g} Hz tracker period)")
         t = (utime - utime[0]) / 1e6
-        fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
-        axes[0].plot(t, timing.telemetry_tick_us, linewidth=0.5)
-        axes[0].set_ylabel("tick [us]")
-        axes[1].plot(t[1:], np.diff(utime) / 1e3, linewidth=0.5)
-        axes[1].set_ylabel("telemetry period [ms]")
+        tick_ms = np.asarray(timing.telemetry_tick_us, float) / 1e3
+        fig, axes = plt.subplots(3, 1, figsize=(9.5, 7.5))
+        # Log scales: ticks take tens of microseconds against a 2 ms budget, and the rare
+        # slow ticks that matter are a few counts in thousands.
+        axes[0].plot(t, tick_ms, linewidth=0.5, label="tick compute time")
+        axes[0].axhline(budget_ms, **budget)
+        axes[0].set_yscale("log")
+        axes[0].set_ylabel("tick time [ms]")
+        axes[0].set_xlabel("runtime clock [s]")
+        axes[1].plot(t[1:], np.diff(utime) / 1e3, linewidth=0.5, label="telemetry period (tick to tick)")
+        axes[1].axhline(budget_ms, **{**budget, "label": f"nominal period {budget_ms:g} ms"})
+        axes[1].set_ylabel("period [ms]")
         axes[1].set_xlabel("runtime clock [s]")
+        positive = tick_ms[tick_ms > 0]
+        if positive.size:
+            lo, hi = positive.min(), max(positive.max(), budget_ms)
+            axes[2].hist(positive, bins=np.geomspace(lo, hi * 1.05, 60), color="tab:blue", label="ticks")
+            axes[2].set_xscale("log")
+            axes[2].set_yscale("log")
+        axes[2].axvline(budget_ms, **budget)
+        axes[2].set_xlabel("tick time [ms]")
+        axes[2].set_ylabel("ticks [count]")
         for ax in axes:
-            ax.grid(alpha=0.3)
+            ax.grid(alpha=0.3, which="both" if ax.get_yscale() == "log" else "major")
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
         fig.suptitle("controller timing")
         fig.tight_layout()
         timing_path = out.with_name(out.stem + "_timing.png")
         timing_path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(timing_path, dpi=100)
+        fig.savefig(timing_path, dpi=100, bbox_inches="tight")
         plt.close(fig)
         written.append(timing_path)
     return written

@@ -20,34 +20,26 @@ import sys
 from pathlib import Path
 
 
-def _plot(path, fps, root_z, h_before, h_after, cfg, segments):
-    import matplotlib
+def _plot(path, fps, root_z, h_before, h_after, cfg, segments) -> Path:
+    from handoff_tools.motion.render import plot_clip
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
+    return plot_clip(path, fps, root_z, h_before, h_after, cfg.h_tgt, cfg.squat_height, segments,
+                     title=f"CoP filter: delta {cfg.delta:g} m, h_tgt {cfg.h_tgt:g} m")
 
-    t = np.arange(len(root_z)) / fps
-    fig, (a0, a1) = plt.subplots(2, 1, sharex=True, figsize=(8, 5))
-    a0.plot(t, h_before, label="h before")
-    if h_after is not None:
-        a0.plot(t, h_after, label="h after")
-    a0.axhline(cfg.h_tgt, color="k", ls="--", lw=0.8, label="h_tgt")
-    a0.axhline(0.0, color="r", ls=":", lw=0.8)
-    a0.set_ylabel("CoM margin h (m)")
-    a0.legend(loc="lower right")
-    a1.plot(t, root_z)
-    a1.axhline(cfg.squat_height, color="k", ls="--", lw=0.8)
-    a1.set_ylabel("root height (m)")
-    a1.set_xlabel("time (s)")
-    for s, e in segments:
-        for ax in (a0, a1):
-            ax.axvspan(s / fps, e / fps, color="orange", alpha=0.15)
-    fig.suptitle(f"CoP filter: delta {cfg.delta:g} m, h_tgt {cfg.h_tgt:g} m")
-    fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+
+def _wrote(*paths) -> None:
+    for path in paths:
+        print(f"wrote {path}")
+
+
+def _write_json(path, data: dict) -> Path:
+    """A report JSON led by its provenance block (version, commit, date, command)."""
+    from handoff_tools.provenance import provenance
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"provenance": provenance(), **data}, indent=2) + "\n")
+    return path
 
 
 def _config(args):
@@ -128,12 +120,11 @@ def cmd_filter(args) -> int:
     out, report, hb, ha = filt.filter_clip(clip)
     report["input"], report["output"] = str(args.input), str(args.out)
     save_npz(out, args.out)
-    text = json.dumps(report, indent=2)
+    _wrote(args.out)
     if args.report:
-        Path(args.report).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.report).write_text(text + "\n")
+        _wrote(_write_json(args.report, report))
     if args.plot:
-        _plot(args.plot, clip.fps, clip.root_pos[:, 2], hb, ha, filt.cfg, report["squat_segments"])
+        _wrote(_plot(args.plot, clip.fps, clip.root_pos[:, 2], hb, ha, filt.cfg, report["squat_segments"]))
     print(f"{args.input} -> {args.out}: segments {report['squat_segments']}, {report['frames_corrected']} corrected, "
           f"{report['frames_ramped']} ramped, min h {report['min_h_before']:.4f} -> {report['min_h_after']:.4f} m "
           f"(delta {report['delta']:g}, h_tgt {report['h_tgt']:g})")
@@ -155,7 +146,7 @@ def cmd_inspect(args) -> int:
           f"{int((h < filt.cfg.h_tgt).sum())} frames below h_tgt {filt.cfg.h_tgt:g}\n"
           f"  squat segments {filt.squat_segments(clip)}")
     if args.plot:
-        _plot(args.plot, clip.fps, z, h, None, filt.cfg, filt.squat_segments(clip))
+        _wrote(_plot(args.plot, clip.fps, z, h, None, filt.cfg, filt.squat_segments(clip)))
     return 0
 
 
@@ -169,7 +160,7 @@ def cmd_convert(args) -> int:
     except ClipError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print(f"{args.input} -> {args.out} ({args.to}): {clip.num_frames} frames at {clip.fps:g} fps, "
+    print(f"wrote {args.out}: {args.input} as {args.to}, {clip.num_frames} frames at {clip.fps:g} fps, "
           f"{clip.num_frames / clip.fps:.2f} s")
     return 0
 
@@ -185,9 +176,8 @@ def cmd_retarget(args) -> int:
     clip, info = retarget_deepmimic(src, fps=args.fps, return_info=True)
     save_npz(clip, args.out)
     if args.info:
-        Path(args.info).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.info).write_text(json.dumps(info, indent=2) + "\n")
-    print(f"{src.name} -> {args.out}: {clip.num_frames} frames at {clip.fps:g} fps, scale {info['scale']:.3f}, "
+        _wrote(_write_json(args.info, info))
+    print(f"wrote {args.out}: {src.name} retargeted, {clip.num_frames} frames at {clip.fps:g} fps, scale {info['scale']:.3f}, "
           f"mean keypoint error {json.dumps({k: round(v, 3) for k, v in info['mean_keypoint_error_m'].items()})}")
     return 0
 
@@ -211,7 +201,7 @@ def cmd_render(args) -> int:
     ha = filt.clip_h(after) if after is not None else None
     plot = plot_clip(out / "timeline.png", clip.fps, clip.root_pos[:, 2], hb, ha, filt.cfg.h_tgt,
                      filt.cfg.squat_height, filt.squat_segments(clip), title=f"{args.input}  (delta {filt.cfg.delta:g} m)")
-    print(f"wrote {len(frames)} frames and {plot} under {out}")
+    _wrote(*frames, plot)
     return 0
 
 
@@ -228,18 +218,28 @@ def add_motion_parser(subparsers) -> argparse.ArgumentParser:
                                                   "render, manifest")
     sub = motion.add_subparsers(dest="motion_command", required=True)
 
+    from handoff_tools.motion.cop_filter import CopFilterConfig
+
+    cop = CopFilterConfig()
+
+    def margins(p):
+        p.add_argument("--delta", type=float, default=cop.delta, help="support-box shrink per side (m)")
+        p.add_argument("--h-tgt", dest="h_tgt", type=float, default=cop.h_tgt,
+                       help="target CoM margin inside the shrunk box (m)")
+
     def common(p):
-        p.add_argument("--delta", type=float, default=None, help="support-box margin per side (m)")
-        p.add_argument("--h-tgt", dest="h_tgt", type=float, default=None, help="target margin (m)")
-        p.add_argument("--aabb-frame", choices=("feet", "world"), default=None)
-        p.add_argument("--plot", default=None, help="PNG of h and root height over time")
+        margins(p)
+        p.add_argument("--aabb-frame", choices=("feet", "world"), default=cop.aabb_frame,
+                       help="support box axes: feet = the mid-feet heading, world = the paper's world axes")
+        p.add_argument("--plot", default=None, metavar="PNG", help="write a plot of h and root height over time")
 
     from handoff_tools.motion.synth import ALIASES, KINDS
 
     s = sub.add_parser("synth", help="procedural clip (IK, feet planted, minimum-jerk timing)")
-    s.add_argument("kind", choices=KINDS + tuple(ALIASES))
-    s.add_argument("--out", required=True)
-    s.add_argument("--fps", type=float, default=50.0)
+    s.add_argument("kind", choices=KINDS + tuple(ALIASES), metavar="KIND",
+                   help="one of " + ", ".join(KINDS))
+    s.add_argument("--out", required=True, metavar="OUT.npz", help="the clip to write (mjlab npz)")
+    s.add_argument("--fps", type=float, default=50.0, help="frame rate (Hz)")
     s.add_argument("--duration", type=float, default=None, help="total seconds (sets the hold phase)")
     s.add_argument("--depth", type=float, default=None, help="squat kinds: pelvis drop (m, default 0.36)")
     s.add_argument("--sit-back", dest="sit_back", type=float, default=None,
@@ -265,36 +265,37 @@ def add_motion_parser(subparsers) -> argparse.ArgumentParser:
 
     c = sub.add_parser("convert", help="any supported format -> canonical mjlab npz (or --to another)")
     source(c)
-    c.add_argument("--out", required=True)
-    c.add_argument("--to", choices=FORMATS, default="mjlab")
+    c.add_argument("--out", required=True, metavar="OUT", help="the converted clip to write")
+    c.add_argument("--to", choices=FORMATS, default="mjlab", help="output format")
     c.set_defaults(motion_func=cmd_convert)
 
     r = sub.add_parser("retarget", help="DeepMimic humanoid clip (pybullet_data) -> G1 by keypoint IK")
     r.add_argument("source", help="getup_faceup, getup_facedown, ... or a humanoid3d_*.txt path")
-    r.add_argument("--out", required=True)
-    r.add_argument("--fps", type=float, default=50.0)
+    r.add_argument("--out", required=True, metavar="OUT.npz", help="the G1 clip to write (mjlab npz)")
+    r.add_argument("--fps", type=float, default=50.0, help="output frame rate (Hz)")
     r.add_argument("--info", default=None, help="JSON with scale and keypoint errors")
     r.set_defaults(motion_func=cmd_retarget)
 
     d = sub.add_parser("render", help="PNG frames (MuJoCo offscreen) and a root-height / CoM-margin plot")
     source(d)
-    d.add_argument("--out-dir", dest="out_dir", required=True)
-    d.add_argument("--frames", type=int, default=4)
-    d.add_argument("--width", type=int, default=320)
-    d.add_argument("--height", type=int, default=240)
+    d.add_argument("--out-dir", dest="out_dir", required=True, metavar="DIR",
+                   help="where the frames and timeline.png go")
+    d.add_argument("--frames", type=int, default=4, help="frames to render, evenly spaced over the clip")
+    d.add_argument("--width", type=int, default=320, help="frame width (px)")
+    d.add_argument("--height", type=int, default=240, help="frame height (px)")
     d.add_argument("--after", default=None, help="the filtered clip: plot h before/after, render it")
-    d.add_argument("--delta", type=float, default=None)
-    d.add_argument("--h-tgt", dest="h_tgt", type=float, default=None)
+    margins(d)
     d.set_defaults(motion_func=cmd_render)
 
     mf = sub.add_parser("manifest", help="write the dataset manifest of installed motion sources")
-    mf.add_argument("--out", default=str(Path(__file__).resolve().parents[3] / "config" / "motion" / "manifest.yaml"))
+    mf.add_argument("--out", default=str(Path(__file__).resolve().parents[3] / "config" / "motion" / "manifest.yaml"),
+                    help="manifest YAML to write")
     mf.set_defaults(motion_func=cmd_manifest)
 
     f = sub.add_parser("filter", help="CoP-feasibility filter (appendix C.1)")
     source(f)
-    f.add_argument("--out", required=True)
-    f.add_argument("--report", default=None)
+    f.add_argument("--out", required=True, metavar="OUT.npz", help="the filtered clip to write")
+    f.add_argument("--report", default=None, metavar="JSON", help="also write the filter report JSON here")
     common(f)
     f.set_defaults(motion_func=cmd_filter)
 

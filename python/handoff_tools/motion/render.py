@@ -71,33 +71,38 @@ def render_frames(clip: Clip, out_dir, frames=None, count: int = 4, width: int =
 
 def plot_clip(path, fps, root_z, h_before, h_after=None, h_tgt=None, squat_height=None, segments=(),
               title=""):
-    """Two panels: CoM margin h and root height over time. Returns the path."""
+    """Two panels: CoM margin h and root height over time, the filter's thresholds and the
+    squat segments it works on marked. Returns the path."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     t = np.arange(len(root_z)) / fps
-    fig, (a0, a1) = plt.subplots(2, 1, sharex=True, figsize=(7, 4.2))
-    a0.plot(t, h_before, label="h before" if h_after is not None else "h")
+    fig, (a0, a1) = plt.subplots(2, 1, sharex=True, figsize=(9, 4.6))
+    a0.plot(t, h_before, label="h before filter" if h_after is not None else "h")
     if h_after is not None:
-        a0.plot(t, h_after, label="h after")
+        a0.plot(t, h_after, label="h after filter")
     if h_tgt is not None:
-        a0.axhline(h_tgt, color="k", ls="--", lw=0.8, label="h_tgt")
-    a0.axhline(0.0, color="r", ls=":", lw=0.8)
-    a0.set_ylabel("CoM margin h (m)")
-    a0.legend(loc="lower right", fontsize=8)
-    a1.plot(t, root_z)
+        a0.axhline(h_tgt, color="k", ls="--", lw=0.8, label=f"h_tgt = {h_tgt:g} m (target margin)")
+    a0.axhline(0.0, color="r", ls=":", lw=0.8, label="h = 0 (CoM over the support-box edge)")
+    a0.set_ylabel("CoM margin h [m]")
+    a1.plot(t, root_z, label="root height")
     if squat_height is not None:
-        a1.axhline(squat_height, color="k", ls="--", lw=0.8)
-    a1.set_ylabel("root height (m)")
-    a1.set_xlabel("time (s)")
-    for s, e in segments:
+        a1.axhline(squat_height, color="k", ls="--", lw=0.8,
+                   label=f"squat height {squat_height:g} m (filtered below)")
+    a1.set_ylabel("root height [m]")
+    a1.set_xlabel("time [s]")
+    for k, (s, e) in enumerate(segments):
         for ax in (a0, a1):
-            ax.axvspan(s / fps, e / fps, color="orange", alpha=0.15)
+            ax.axvspan(s / fps, e / fps, color="orange", alpha=0.15, label="squat segment" if k == 0 else None)
+    # Beside the axes, not over the curves.
+    for ax in (a0, a1):
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=80)
+    fig.savefig(path, dpi=80, bbox_inches="tight")
     plt.close(fig)
     return Path(path)

@@ -239,13 +239,25 @@ def mean_realized_between(report: dict, t0: float, t1: float) -> list[float]:
     return np.mean(rows, axis=0).tolist() if rows else [0.0, 0.0, 0.0]
 
 
-def write_report(report: dict, path: str | Path) -> None:
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    Path(path).write_text(json.dumps(report, indent=1))
+def write_report(report: dict, path: str | Path) -> Path:
+    """The report JSON at `path`, led by a provenance block (version, commit, date, command);
+    the block goes into the file only, so `report` itself stays comparable between runs."""
+    from handoff_tools.provenance import provenance
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"provenance": provenance(), **report}, indent=1))
+    return path
 
 
-def plot_velocity(report: dict, path: str | Path) -> None:
-    """Commanded vs realized vx, vy, wz over time."""
+def write_report_files(report: dict, path: str | Path) -> list[Path]:
+    """The report JSON at `path` and its velocity plot beside it (same name, .png): the
+    paths written, for the caller to name."""
+    return [write_report(report, path), plot_velocity(report, Path(path).with_suffix(".png"))]
+
+
+def plot_velocity(report: dict, path: str | Path) -> Path:
+    """Commanded vs realized vx, vy, wz over time, the policy start marked."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -254,19 +266,22 @@ def plot_velocity(report: dict, path: str | Path) -> None:
     t = np.array(series["t"])
     commanded = np.array(series["commanded"]).reshape(-1, 3)
     realized = np.array(series["realized"]).reshape(-1, 3)
-    fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(9.5, 6), sharex=True)
     for i, (ax, label) in enumerate(zip(axes, ("vx [m/s]", "vy [m/s]", "wz [rad/s]"))):
         ax.plot(t, commanded[:, i], label="commanded", color="tab:blue", drawstyle="steps-post")
-        ax.plot(t, realized[:, i], label="realized", color="tab:orange", linewidth=0.8)
+        ax.plot(t, realized[:, i], label="realized (yaw-frame base twist)", color="tab:orange", linewidth=0.8)
+        if report.get("policy_start_t") is not None:
+            ax.axvline(report["policy_start_t"], color="gray", linestyle="--", linewidth=0.8,
+                       label="policy start (end of stand-up)")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    if report.get("policy_start_t") is not None:
-        for ax in axes:
-            ax.axvline(report["policy_start_t"], color="gray", linestyle="--", linewidth=0.8)
-    axes[0].legend(loc="upper right")
+    # Beside the axes, not over the traces.
+    axes[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     axes[-1].set_xlabel("sim time [s]")
     fig.suptitle("commanded vs realized velocity (yaw frame)")
     fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)
+    return path

@@ -171,10 +171,11 @@ def add_sim_arguments(parser: argparse.ArgumentParser) -> None:
     source.add_argument("--schedule", default=None, help="YAML list of {t: s, command: [...]}, t after stand-up")
     source.add_argument("--keyboard", action="store_true", help="arrows/W X A D drive vx/wz, space stops, q quits; e e-stop, r reset, s start")
     parser.add_argument("--lockstep", action="store_true", help="bridge waits for each joint command (deterministic)")
-    parser.add_argument("--report", default=None, help="write the run report JSON here")
+    parser.add_argument("--report", default=None,
+                        help="write the run report JSON here, and its velocity plot beside it (same name, .png)")
     parser.add_argument("--log", default=None, help=f"LCM log path (default {DEFAULT_LOG.relative_to(REPO_ROOT)})")
     parser.add_argument("--render", default=None, metavar="DIR", help="render PNG frames of the run into DIR")
-    parser.add_argument("--physics-hz", type=int, default=500, help="MuJoCo physics rate")
+    parser.add_argument("--physics-hz", type=int, default=500, help="MuJoCo physics rate (Hz)")
     parser.add_argument("--transport", choices=TRANSPORTS, default="lcm",
                         help="robot link between bridge and runtime: lcm (default) or dds (unitree_hg rt/lowcmd, "
                              f"rt/lowstate on loopback; default config {DDS_RUNTIME_CONFIG.relative_to(REPO_ROOT)})")
@@ -183,9 +184,17 @@ def add_sim_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_netns_argument(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--netns", choices=NETNS_CHOICES, default="private",
+    class PublicChoices(tuple):
+        """The choices listed in help and errors; "inside" (the re-executed session already in its
+        namespace) is accepted without being offered."""
+
+        def __contains__(self, value) -> bool:
+            return value in NETNS_CHOICES
+
+    parser.add_argument("--netns", choices=PublicChoices(c for c in NETNS_CHOICES if c != "inside"),
+                        default="private",
                         help="private (default): run inside a private network namespace so LCM multicast stays "
-                             "off the host network; host: use the host network (a real planner)")
+                             "off the host network; host: use the host network (a real planner, lcm-spy)")
 
 
 def options_from_args(args: argparse.Namespace) -> SimOptions:
