@@ -109,7 +109,7 @@ def plot_velocity(report: dict, path) -> Path:
         real = np.array([p["realized"] for p in pts])
         fell = np.array([p["fell"] for p in pts], bool)
         lim = [min(-1.0, cmd.min(initial=-1)), max(1.0, cmd.max(initial=1))]
-        ax.plot(lim, lim, "k--", lw=1, label="unit slope")
+        ax.plot(lim, lim, "k--", lw=1, label="realized = commanded (perfect tracking)")
         ax.plot(cmd, real, "o-", ms=4, label="realized (window mean)")
         if fell.any():
             ax.plot(cmd[fell], real[fell], "rx", ms=8, label="fell")
@@ -118,10 +118,16 @@ def plot_velocity(report: dict, path) -> Path:
         ax.set_xlabel(f"commanded {axis} [{units[axis]}]")
         ax.set_ylabel(f"realized {axis} [{units[axis]}]")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+    # One legend for the three panels, below them: inside, it would cover a curve somewhere.
+    handles = {}
+    for ax in axes:
+        for handle, name in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(name, handle)
+    fig.legend(handles.values(), handles.keys(), loc="upper center", bbox_to_anchor=(0.5, 0.02),
+               ncol=len(handles), fontsize=9, frameon=False)
     from handoff_tools.eval.report import controller_name
     fig.suptitle(f"velocity tracking: {controller_name(report)}  (E_t|Δ| = mean over time of |cmd - v(t)|)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return Path(path)

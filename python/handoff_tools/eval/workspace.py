@@ -458,6 +458,9 @@ def write_workspace_json(out: Path, s: dict, protocol: WorkspaceProtocol, header
     return report
 
 
+AXIS_NAMES = ("x (forward, pelvis frame)", "y (left)", "z (up)")
+
+
 def plot_workspace(rows: list[dict], hull: metrics.Hull, report: dict, path) -> Path:
     """Three pelvis-frame views of the forward targets (discovery dots, accuracy crosses;
     green = feasible) and the scored hull's outline."""
@@ -486,19 +489,25 @@ def plot_workspace(rows: list[dict], hull: metrics.Hull, report: dict, path) -> 
             try:
                 h = ConvexHull(hull_pts[:, [i, j]])
                 v = np.append(h.vertices, h.vertices[0])
-                ax.plot(hull_pts[v, i], hull_pts[v, j], "b-", lw=1.5, label="hull")
+                ax.plot(hull_pts[v, i], hull_pts[v, j], "b-", lw=1.5, label="scored hull (outline of its projection)")
             except QhullError:
                 pass
         ax.set_title(title)
-        ax.set_xlabel("xyz"[i] + " [m]")
-        ax.set_ylabel("xyz"[j] + " [m]")
+        ax.set_xlabel(AXIS_NAMES[i] + " [m]")
+        ax.set_ylabel(AXIS_NAMES[j] + " [m]")
         ax.set_aspect("equal")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7, loc="upper right")
+    # One legend for the three views, below them: the targets fill every panel.
+    handles = {}
+    for ax in axes:
+        for handle, name in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(name, handle)
+    fig.legend(handles.values(), handles.keys(), loc="upper center", bbox_to_anchor=(0.5, 0.02), ncol=3,
+               fontsize=8, frameon=False, markerscale=1.5)
     why = f" ({report['hull_reason']})" if report.get("hull_reason") else ""
     fig.suptitle(f"{controller_name(report)}: forward half x >= 0, Feas. {100 * report['feasible_frac']:.1f}%, "
                  f"hull {report['hull_vol_m3']:.3f} m³, robust WS {report['robust_ws_m3']:.2g} m³{why}", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return Path(path)
