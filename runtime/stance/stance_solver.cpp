@@ -165,6 +165,7 @@ void StanceSolver::set_stance_pose(double z, const Vector& x, const double* q_mo
 
 void StanceSolver::reset(const double* q_motor, const std::array<double, 4>& quat) {
   ready_ = false;
+  have_solution_ = false;
   if (q_motor == nullptr || !finite(q_motor, kJoints) || !finite(quat)) return;
   const double n2 = quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3];
   if (!(n2 > 0.25)) return;
@@ -256,6 +257,16 @@ void StanceSolver::residual(double z, const Vector& x, const double* q_motor, bo
   }
 }
 
+bool StanceSolver::can_reuse(const double* q_motor) const {
+  if (!have_solution_ || config_.reuse_tolerance <= 0.0 || z_ref_ != z_solved_) return false;
+  for (int i = 0; i < kJoints; ++i) {
+    // Legs are the unknowns and the waist is set to its targets: only the arms are inputs.
+    if (!is_arm_[i]) continue;
+    if (std::abs(q_motor[i] - q_solved_[i]) > config_.reuse_tolerance) return false;
+  }
+  return true;
+}
+
 bool StanceSolver::newton(double z, const double* q_motor, bool lean) {
   const StanceConfig& c = config_;
   double worst = std::numeric_limits<double>::infinity();
@@ -340,23 +351,31 @@ bool StanceSolver::solve(double z, const double* q_motor, const double* dq_motor
   const double z_prev = z_ref_;
   const double step = c.height_rate * c.policy_dt;
   z_ref_ += std::clamp(std::clamp(z, c.min_height, c.max_height) - z_ref_, -step, step);
-  x_prev_ = x_;
-  const bool lean_prev = lean_;
-  bool ok = newton(z_ref_, q_motor, lean_);
-  // Active set on the ankle: lean once the upright ankles would pass the limit, back upright
-  // once the lean solution would pitch the pelvis backwards.
-  const double ankle = 0.5 * (x_[2 + 4] + x_[2 + 10]);
-  if (ok && ((!lean_ && ankle < c.ankle_pitch_min) || (lean_ && x_[14] < 0.0))) {
-    lean_ = !lean_;
-    ok = newton(z_ref_, q_motor, lean_);
-  }
-  for (int k = 0; ok && k < 12; ++k) ok = x_[2 + k] >= leg_lo_[k] && x_[2 + k] <= leg_hi_[k];
-  if (!ok) {
-    x_ = x_prev_;
-    lean_ = lean_prev;
-    z_ref_ = z_prev;
-    ++stats_.failures;
-    return false;
+  if (can_reuse(q_motor)) {
+    ++stats_.reused;
+  } else {
+    x_prev_ = x_;
+    const bool lean_prev = lean_;
+    bool ok = newton(z_ref_, q_motor, lean_);
+    // Active set on the ankle: lean once the upright ankles would pass the limit, back upright
+    // once the lean solution would pitch the pelvis backwards.
+    const double ankle = 0.5 * (x_[2 + 4] + x_[2 + 10]);
+    if (ok && ((!lean_ && ankle < c.ankle_pitch_min) || (lean_ && x_[14] < 0.0))) {
+      lean_ = !lean_;
+      ok = newton(z_ref_, q_motor, lean_);
+    }
+    for (int k = 0; ok && k < 12; ++k) ok = x_[2 + k] >= leg_lo_[k] && x_[2 + k] <= leg_hi_[k];
+    if (!ok) {
+      x_ = x_prev_;
+      lean_ = lean_prev;
+      z_ref_ = z_prev;
+      have_solution_ = false;
+      ++stats_.failures;
+      return false;
+    }
+    have_solution_ = true;
+    z_solved_ = z_ref_;
+    std::copy(q_motor, q_motor + kJoints, q_solved_.begin());
   }
   stats_.lean = lean_;
 

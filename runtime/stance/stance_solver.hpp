@@ -90,6 +90,10 @@ struct StanceConfig {
   double com_damping = 200.0;       // N s/m
   double com_velocity_tau = 0.04;   // s, first-order low-pass on v_com (0 = off)
 
+  // The Newton solve is skipped when the height reference is unchanged and no joint outside the
+  // legs moved more than this since the last solve: the solution depends on the legs' unknowns
+  // and on the rest of the body only through its CoM (5 mrad of arm motion moves it < 1 mm).
+  double reuse_tolerance = 0.005;  // rad (0 = solve every call)
   int max_iters = 10;            // Newton iterations per call (2-4 used when tracking)
   double tolerance = 1e-9;       // m / rad: max residual to stop iterating
   double accept_tolerance = 1e-5;  // m / rad: max residual for a solution to be used
@@ -97,7 +101,7 @@ struct StanceConfig {
 };
 
 struct StanceStats {
-  long calls = 0, failures = 0, iterations = 0;
+  long calls = 0, failures = 0, iterations = 0, reused = 0;  // reused: calls that skipped the solve
   double residual = 0.0;  // max |r| of the last solve
   bool lean = false;      // the ankle-limit row is active
 };
@@ -170,6 +174,7 @@ class StanceSolver {
   void set_pose(const double* q_motor, const std::array<double, 4>& quat_wxyz);  // root at the origin
   void set_stance_pose(double z, const Vector& x, const double* q_motor);
   bool newton(double z, const double* q_motor, bool lean);
+  bool can_reuse(const double* q_motor) const;
 
   const mjModel_* model_;
   mjData_* data_ = nullptr;
@@ -193,6 +198,10 @@ class StanceSolver {
   Eigen::Vector2d vcom_ = Eigen::Vector2d::Zero();
   Vector x_ = Vector::Zero(), x_prev_ = Vector::Zero();
   StanceStats stats_;
+  // The inputs of the last accepted solve, for the reuse test.
+  bool have_solution_ = false;
+  double z_solved_ = 0.0;
+  std::array<double, kJoints> q_solved_{};
 
   // Work buffers (MuJoCo's row-major 3 x nv; qfrc nv).
   std::vector<double> jacp_, jacr_, jcom_, qfrc_;

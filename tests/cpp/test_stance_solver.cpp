@@ -254,6 +254,39 @@ TEST_F(StanceTest, HeightIsClampedAndRateLimited) {
   EXPECT_DOUBLE_EQ(s.height_reference(), s.config().max_height);
 }
 
+// At a held height the solve is skipped while the arms stay within reuse_tolerance, and the
+// targets are those of a fresh solve; an arm moving past it, or a new height, solves again.
+TEST_F(StanceTest, UnchangedInputsReuseTheSolution) {
+  StanceConfig config;
+  StanceSolver s(model, names, kp, kd, config);
+  s.reset(q.data(), kUpright);
+  settle(s, 0.62);
+  const long solved_before = s.stats().calls - s.stats().reused;
+  ASSERT_TRUE(solve(s, 0.62));
+  EXPECT_EQ(s.stats().calls - s.stats().reused, solved_before);  // reused
+  const std::vector<double> reused_targets = out_q;
+
+  config.reuse_tolerance = 0.0;  // the same call, always solved
+  StanceSolver fresh(model, names, kp, kd, config);
+  fresh.reset(q.data(), kUpright);
+  settle(fresh, 0.62);
+  ASSERT_TRUE(solve(fresh, 0.62));
+  EXPECT_EQ(fresh.stats().reused, 0);
+  for (int i = 0; i < 29; ++i) EXPECT_NEAR(reused_targets[i], out_q[i], 1e-9) << names[i];
+
+  const int elbow = robot.joint_index("left_elbow_joint");
+  q[elbow] += 2.0 * s.config().reuse_tolerance;  // an arm moved: the CoM moved, solve again
+  const long reused = s.stats().reused;
+  ASSERT_TRUE(solve(s, 0.62));
+  EXPECT_EQ(s.stats().reused, reused);
+  const int knee = robot.joint_index("left_knee_joint");
+  q[knee] += 0.1;  // a leg's measured angle is not an input: reused
+  ASSERT_TRUE(solve(s, 0.62));
+  EXPECT_EQ(s.stats().reused, reused + 1);
+  ASSERT_TRUE(solve(s, 0.60));  // a new height: solved
+  EXPECT_EQ(s.stats().reused, reused + 1);
+}
+
 TEST_F(StanceTest, NonFiniteInputReturnsFalseAndWritesNothing) {
   StanceSolver s(model, names, kp, kd, StanceConfig{});
   EXPECT_FALSE(solve(s, 0.7)) << "no reset yet";
