@@ -14,7 +14,7 @@ from handoff_tools.cli import build_parser, show_default
 # Another package's commands (training/), checked there.
 OTHER_OWNERS = ("train", "export")
 # Leaves whose options are defined outside the CLI's own modules, awaiting help strings there.
-PENDING = {("task", "run"): "tasks/cli.py: NAME, --policy and --out have no help yet"}
+PENDING: dict = {}
 
 
 def _leaves(parser, path=()):

@@ -705,20 +705,19 @@ class SimSession:
               f"z={msg.base_pos[2]:.2f} m  (cmd {command[0]:+.2f}, {command[1]:+.2f}, {command[2]:+.2f})", flush=True)
 
     def _finish(self) -> dict | None:
-        from handoff_tools.sim.report import plot_velocity, report_from_log, write_report
+        from handoff_tools.sim.report import report_from_log, write_report_files
 
         report = report_from_log(self.log_path, self.p.topics)
         if self.opts.report_path:
-            write_report(report, self.opts.report_path)
-            plot_velocity(report, Path(self.opts.report_path).with_suffix(".png"))
-            print(f"[sim] report: {self.opts.report_path}", flush=True)
+            for path in write_report_files(report, self.opts.report_path):
+                print(f"[sim] wrote {path}", flush=True)
         if self.opts.render_dir:
             from handoff_tools.sim.render import render_log
 
             frames = render_log(self.log_path, self.opts.render_dir, self.p.robot, self.scene_path,
                                 topics=self.p.topics)
             print(f"[sim] rendered {len(frames)} frames into {self.opts.render_dir}", flush=True)
-        print(f"[sim] log: {self.log_path}", flush=True)
+        print(f"[sim] wrote {self.log_path} (the LCM log)", flush=True)
         return report
 
 

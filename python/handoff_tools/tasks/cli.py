@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 
 from handoff_tools.planner.errors import PlannerError
+from handoff_tools.provenance import add_provenance
 from handoff_tools.sim.run import SimError, SimInterrupted, add_netns_argument, assert_private_network, \
     run_in_private_netns, stop_on_signals
 
@@ -30,13 +31,15 @@ def add_task_parser(sub: argparse._SubParsersAction) -> None:
                                                                                         required=True)
     task.add_parser("list", help="list the tasks and their success rules")
     run = task.add_parser("run", help="run a task over seeds; writes DIR/results.json")
-    run.add_argument("name", metavar="NAME")
-    run.add_argument("--policy", default="holosoma-g1-wbc")
+    run.add_argument("name", metavar="NAME", help="a task from `handoff task list`")
+    run.add_argument("--policy", default="holosoma-g1-wbc",
+                     help="controller: registered name or contract path (default holosoma-g1-wbc)")
     run.add_argument("--seeds", default="0", help="N, A-B or a comma list (default 0)")
-    run.add_argument("--out", required=True, metavar="DIR")
+    run.add_argument("--out", required=True, metavar="DIR", help="output folder (results.json, render/, lcm/)")
     run.add_argument("--instruction", default=None, help="instead of the task's default instruction")
     run.add_argument("--render", action="store_true", help="DIR/render/seed<N>/: external + head camera frames, mp4")
-    run.add_argument("--llm-config", default=None, metavar="FILE", help="LLM fallback for the reasoner")
+    run.add_argument("--llm-config", default=None, metavar="FILE",
+                     help="LLM fallback for the reasoner (default: none, or $HANDOFF_LLM_BASE_URL)")
     run.add_argument("--mode", choices=MODES, default="inprocess",
                      help="inprocess (default): the episode stepper in this process; lcm: this process is the "
                           "planner, handoff-runtime and the sim bridge run as processes on LCM")
@@ -110,6 +113,6 @@ def run_task(spec, seeds, policy: str, out: Path, instruction=None, render: bool
     rate = sum(r["success"] for r in per_seed) / len(per_seed)
     results = {"task": spec.name, "policy": policy, "instruction": instruction or spec.instruction,
                "mode": mode, "success_rate": rate, "seeds": per_seed}
-    (out / "results.json").write_text(json.dumps(results, indent=1))
+    (out / "results.json").write_text(json.dumps(add_provenance(results), indent=1))
     print(f"[task] {spec.name}: success rate {rate:.2f} over {len(per_seed)} seed(s) -> {out / 'results.json'}")
     return results
