@@ -54,6 +54,9 @@ def add_eval_parser(sub) -> None:
         p.add_argument("--cop-filter", choices=COP_FILTER_SETTINGS, default="auto",
                        help="the deploy CoP filter: auto (default) = off for an adapted-interface baseline (IK "
                             "adapter or fixed arm targets), as in the paper, else the runtime config's setting")
+        p.add_argument("--mask-arm-observations", action="store_true",
+                       help="with --adapter ik: the policy observes its default arm pose (zero arm velocity) "
+                            "instead of the IK-moved arms, as the composite controller does")
         p.add_argument("--fixed-arm-targets", default=None, metavar="POSE",
                        help="hold the arm joints at POSE instead of the policy's targets (with --adapter none): "
                             "default | ready | ik:X,Y,Z | 14 comma-separated angles (rad, motor order)")
@@ -129,7 +132,8 @@ def _run(args: argparse.Namespace) -> int:
         rep = run_velocity(args.policy, args.out, args.adapter,
                            VelocityProtocol(points_per_axis=args.points_per_axis, warmup_s=args.warmup,
                                             settle_s=args.settle, measure_s=args.measure), args.workers,
-                           cop_filter=args.cop_filter, fixed_arm_targets=args.fixed_arm_targets, label=args.label)
+                           cop_filter=args.cop_filter, fixed_arm_targets=args.fixed_arm_targets, label=args.label,
+                           mask_arm_observations=args.mask_arm_observations)
         print(json.dumps({"mae": rep["mae"], "mae_of_mean": rep["mae_of_mean"], "falls": rep["falls"]}))
         _wrote(Path(args.out), "velocity.json", "velocity.png")
         return 0
@@ -142,7 +146,8 @@ def _run(args: argparse.Namespace) -> int:
                             _protocol(args, target_ramp_s=args.target_ramp, early_stop=args.early_stop),
                             args.workers, fresh=args.fresh, ik_lowpass_tau_s=args.ik_lowpass,
                             score_only=args.score_only, cop_filter=args.cop_filter,
-                            fixed_arm_targets=args.fixed_arm_targets, label=args.label, kinematic_bound=bound)
+                            fixed_arm_targets=args.fixed_arm_targets, label=args.label, kinematic_bound=bound,
+                            mask_arm_observations=args.mask_arm_observations)
         print(json.dumps({k: rep[k] for k in (*SUMMARY_KEYS, "kinematic_bound") if k in rep}))
         _wrote(Path(args.out), *WORKSPACE_FILES)
         if bound is not None:

@@ -57,6 +57,9 @@ class EpisodeSpec:
     # the runtime configuration's setting for a native policy; "on" / "off" force it.
     cop_filter: str = "auto"
     fixed_arm_targets: str | None = None    # arms.FixedArms POSE instead of the adapter's / policy's
+    # With adapter "ik": the policy observes its default arm pose instead of its arms
+    # (eval/masked.py: the runtime's composite with only the mask and the IK head on).
+    mask_arm_observations: bool = False
 
     def validate(self) -> None:
         if self.adapter not in ADAPTERS:
@@ -69,6 +72,9 @@ class EpisodeSpec:
             if self.adapter != "none":
                 raise EvalError("--fixed-arm-targets holds the arms itself: use it with --adapter none, "
                                 f"not {self.adapter}")
+        if self.mask_arm_observations and self.adapter != "ik":
+            raise EvalError("--mask-arm-observations masks an IK-adapted policy: use it with --adapter ik, "
+                            f"not {self.adapter}")
 
     @property
     def adapted_interface(self) -> bool:
@@ -97,11 +103,18 @@ class EpisodeSpec:
             arms = f"fixed: {self.fixed_arm_targets}"
         elif self.adapter in IK_ADAPTERS:
             arms = f"differential IK ({IK_ADAPTERS[self.adapter]} head)"
+            if self.mask_arm_observations:
+                arms += ", arm observations masked (the policy sees its default arm pose)"
         return {"policy": self.policy, "adapter": self.adapter, "ik_head": IK_ADAPTERS.get(self.adapter),
-                "ik_lowpass_tau_s": self.ik_lowpass_tau_s, "arms": arms, "cop_filter": self.cop_filter_enabled()}
+                "ik_lowpass_tau_s": self.ik_lowpass_tau_s, "arms": arms, "cop_filter": self.cop_filter_enabled(),
+                **({"mask_arm_observations": True} if self.mask_arm_observations else {})}
 
     def build(self):
         from handoff_tools.eval.episode import Episode, EpisodeConfig
+        if self.mask_arm_observations:
+            # The composite runs the compiled IK head itself, inside the controller.
+            from handoff_tools.eval.masked import masked_contract
+            return Episode(EpisodeConfig(policy=str(masked_contract(self.policy)), cop_filter=self.cop_filter_enabled()))
         factory = adapter_factory(self.adapter, self.ik_lowpass_tau_s)
         if self.fixed_arm_targets is not None:
             from handoff_tools.eval.arms import FixedArms

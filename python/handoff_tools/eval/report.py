@@ -78,6 +78,8 @@ def controller_name(result: dict) -> str:
     if c.get("ik_lowpass_tau_s"):
         name += f" (IK low-pass {c['ik_lowpass_tau_s']} s)"
     arms = str(c.get("arms", ""))
+    if c.get("mask_arm_observations"):
+        name += ", arm observations masked"
     if arms.startswith("fixed: "):
         name += f", fixed arm targets ({arms[len('fixed: '):]})"
     adapted = adapter != "none" or arms.startswith("fixed: ")

@@ -67,10 +67,11 @@ MAE_OF_MEAN_DEFINITION = "mean over commands of |cmd - mean_t v(t)| (realized = 
 def run_velocity(policy: str, out_dir, adapter: str = "none", protocol: VelocityProtocol | None = None,
                  workers: int | None = None, quiet: bool = False, plot: bool = True, *,
                  cop_filter: str = "auto", fixed_arm_targets: str | None = None, label: str | None = None,
-                 command: str | None = None) -> dict:
+                 command: str | None = None, mask_arm_observations: bool = False) -> dict:
     start = time.monotonic()
     protocol = protocol or VelocityProtocol()
-    spec = EpisodeSpec(policy=policy, adapter=adapter, cop_filter=cop_filter, fixed_arm_targets=fixed_arm_targets)
+    spec = EpisodeSpec(policy=policy, adapter=adapter, cop_filter=cop_filter, fixed_arm_targets=fixed_arm_targets,
+                       mask_arm_observations=mask_arm_observations)
     spec.validate()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

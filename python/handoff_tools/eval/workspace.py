@@ -415,7 +415,8 @@ def run_workspace(policy: str, out_dir, adapter: str = "none", protocol: Workspa
                   workers: int | None = None, quiet: bool = False, plot: bool = True, fresh: bool = False,
                   ik_lowpass_tau_s: float = 0.0, score_only: bool = False, *, cop_filter: str = "auto",
                   fixed_arm_targets: str | None = None, label: str | None = None,
-                  kinematic_bound: str | Path | None = None, command: str | None = None) -> dict:
+                  kinematic_bound: str | Path | None = None, command: str | None = None,
+                  mask_arm_observations: bool = False) -> dict:
     """Run the trials not yet in `out_dir` (resumable), then score. `score_only`: run
     nothing, score what the CSV holds (a partial run is labelled `complete: false`).
     `kinematic_bound`: a directory for the ideal kinematic controller's run of the same
@@ -423,7 +424,7 @@ def run_workspace(policy: str, out_dir, adapter: str = "none", protocol: Workspa
     protocol = protocol or WorkspaceProtocol()
     protocol.validate()
     spec = EpisodeSpec(policy=policy, adapter=adapter, ik_lowpass_tau_s=ik_lowpass_tau_s, cop_filter=cop_filter,
-                       fixed_arm_targets=fixed_arm_targets)
+                       fixed_arm_targets=fixed_arm_targets, mask_arm_observations=mask_arm_observations)
     spec.validate()
     controller = spec.describe()
     run_id = {"policy": policy, "adapter": adapter, "trial_protocol": protocol.trial_fingerprint(),
@@ -432,6 +433,8 @@ def run_workspace(policy: str, out_dir, adapter: str = "none", protocol: Workspa
         run_id["ik_lowpass_tau_s"] = ik_lowpass_tau_s
     if fixed_arm_targets is not None:
         run_id["fixed_arm_targets"] = fixed_arm_targets
+    if mask_arm_observations:
+        run_id["mask_arm_observations"] = True
     out = Path(out_dir)
     s = run_trials(spec, workspace_trial, out, protocol, run_id, workers, quiet, fresh, score_only)
     extra = {}
