@@ -32,6 +32,19 @@ endif()
 
 add_library(handoff_runtime STATIC ${_runtime_sources})
 target_include_directories(handoff_runtime PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}")
+
+# The version, git commit (-dirty) and build date behind --version, refreshed on every
+# build: the header is rewritten only when its text changes, so a build on an unchanged
+# tree recompiles nothing and a new commit recompiles common/version.cpp alone.
+set(HANDOFF_VERSION_DIR "${CMAKE_BINARY_DIR}/generated/version")
+add_custom_target(handoff_version_info
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${CMAKE_SOURCE_DIR} -DVERSION=${PROJECT_VERSION}
+          -DOUTPUT=${HANDOFF_VERSION_DIR}/handoff_version_info.hpp
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/common/version_info.cmake
+  BYPRODUCTS "${HANDOFF_VERSION_DIR}/handoff_version_info.hpp"
+  VERBATIM)
+add_dependencies(handoff_runtime handoff_version_info)
+target_include_directories(handoff_runtime PRIVATE "${HANDOFF_VERSION_DIR}")
 target_link_libraries(handoff_runtime
   PUBLIC Eigen3::Eigen yaml-cpp onnxruntime::onnxruntime mujoco::mujoco handoff_lcm_types Threads::Threads)
 

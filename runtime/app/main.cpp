@@ -30,6 +30,7 @@
 #include "common/command_line.hpp"
 #include "common/policy_contract.hpp"
 #include "common/robot_config.hpp"
+#include "common/version.hpp"
 #include "command/planner_lock.hpp"
 #include "common/yaml_fields.hpp"
 #include "controller/controller.hpp"
@@ -72,6 +73,7 @@ void print_usage(FILE* out) {
   std::fprintf(out,
                "usage: handoff-runtime --config RUNTIME_YAML [--policy PATH] [--robot PATH] [--lcm-url URL]\n"
                "                       [--lockstep [--lockstep-command]] [--duration S] [--auto-start] [--latency-out FILE.json]\n"
+               "       handoff-runtime --version\n"
                "  Paths in the YAML are relative to the current directory (the repo root).\n"
                "  Signals: SIGINT/SIGTERM damp and stop; SIGHUP reloads controller.command_timeout_s,\n"
                "  controller.command_decay_s, log.level and log.status_interval_s (the rest needs a restart).\n"
@@ -93,6 +95,9 @@ bool parse_args(int argc, char** argv, Options* options) {
   switch (line.parse(argc, argv)) {
     case handoff::CommandLine::Result::kHelp:
       print_usage(stdout);
+      std::exit(0);
+    case handoff::CommandLine::Result::kVersion:
+      handoff::print_version(stdout, "handoff-runtime");
       std::exit(0);
     case handoff::CommandLine::Result::kError:
       HLOG_ERR("%s", line.error().c_str());

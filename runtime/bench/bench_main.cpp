@@ -4,6 +4,13 @@
 //
 //   handoff-bench --policy PATH [--iterations N] [--jitter-seconds S] [--json FILE]
 //                 [--robot YAML] [--controller YAML] [--cpu C] [--rt-priority P]
+//   handoff-bench --version
+//
+// The policy tick is broken down by stage from the controller's own stage clocks
+// (TickTelemetry). Allocations are counted on every timed tick, and attributed in a
+// separate pass (the stack walk is slow): ONNX Runtime's own versus ours, with the
+// stacks of any of ours printed. HANDOFF_BENCH_ATTRIBUTE_TIMED=1 attributes the timed
+// ticks too (their stacks on stderr; their times then mean nothing).
 //
 // Figures are printed, never asserted: a busy machine should give worse numbers,
 // not a failing build.
@@ -28,6 +35,7 @@
 #include "common/command_line.hpp"
 #include "common/policy_contract.hpp"
 #include "common/robot_config.hpp"
+#include "common/version.hpp"
 #include "controller/controller.hpp"
 #include "loop/rate_loop.hpp"
 #include "observation/observation_builder.hpp"
@@ -160,11 +168,16 @@ struct Options {
   int rt_priority = 80;         // SCHED_FIFO for the jitter loop when permitted; 0 = off
 };
 
+void print_usage(FILE* out) {
+  std::fprintf(out,
+               "usage: handoff-bench --policy PATH [--iterations N] [--jitter-seconds S] "
+               "[--json FILE] [--robot YAML] [--controller YAML] [--cpu C|-1] [--rt-priority P]\n"
+               "       handoff-bench --version\n");
+}
+
 [[noreturn]] void usage(const char* why) {
-  std::fprintf(stderr,
-               "handoff-bench: %s\nusage: handoff-bench --policy PATH [--iterations N] [--jitter-seconds S] "
-               "[--json FILE] [--robot YAML] [--controller YAML] [--cpu C|-1] [--rt-priority P]\n",
-               why);
+  std::fprintf(stderr, "handoff-bench: %s\n", why);
+  print_usage(stderr);
   std::exit(2);
 }
 
@@ -182,7 +195,11 @@ Options parse(int argc, char** argv) {
       .required("--policy");
   switch (line.parse(argc, argv)) {
     case handoff::CommandLine::Result::kHelp:
-      usage("help");
+      print_usage(stdout);
+      std::exit(0);
+    case handoff::CommandLine::Result::kVersion:
+      handoff::print_version(stdout, "handoff-bench");
+      std::exit(0);
     case handoff::CommandLine::Result::kError:
       usage(line.error().c_str());
     case handoff::CommandLine::Result::kOk:
@@ -196,6 +213,14 @@ struct Results {
   // Composite contracts: per-stage time on policy ticks while walking (observation,
   // inference, IK + arm feed-forward) and, in a second phase at z 0.60, IK + stance.
   Stats stage_obs, stage_inference, stage_wbc_walking, stage_wbc_stance;
+  // Every contract, policy ticks: action processing, CoP filter (when enabled), tracker
+  // (targets in, command out), fault monitor; and the last two on tracker-only ticks.
+  Stats stage_action, stage_cop, stage_tracker, stage_monitor, stage_tracker_only, stage_monitor_only;
+  bool cop_enabled = false;
+  // The attribution pass: allocations per tick by whom (ours must be 0 everywhere).
+  long attributed_policy_ticks = 0, attributed_tracker_ticks = 0;
+  long attributed_policy_ours = 0, attributed_policy_ort = 0, attributed_tracker_ours = 0;
+  bool attribution = false;
   long stance_allocs_total = 0, stance_ticks = 0;
   double tracker_ticks_allocs_per_tick = 0, policy_tick_allocs_mean = 0, ort_run_allocs_mean = 0;
   long tracker_ticks_allocs_total = 0, policy_tick_allocs_max = 0, ort_run_allocs_max = 0, direct_allocs_total = 0;
@@ -258,20 +283,28 @@ int main(int argc, char** argv) {
     for (int i = 0; i < 200 * decimation; ++i) tick();  // warm caches, ORT arena, branch predictors
 
     std::vector<double> policy_us, tracker_us, overhead_us, obs_us, inference_us, wbc_us;
-    policy_us.reserve(opt.iterations);
-    obs_us.reserve(opt.iterations);
-    inference_us.reserve(opt.iterations);
-    wbc_us.reserve(opt.iterations);
-    overhead_us.reserve(opt.iterations);
-    tracker_us.reserve(static_cast<size_t>(opt.iterations) * decimation);
+    std::vector<double> action_us, cop_us, tracker_stage_us, monitor_us, tracker_only_us, monitor_only_us;
+    for (std::vector<double>* v : {&policy_us, &obs_us, &inference_us, &wbc_us, &overhead_us, &action_us, &cop_us,
+                                   &tracker_stage_us, &monitor_us}) {
+      v->reserve(opt.iterations);
+    }
+    for (std::vector<double>* v : {&tracker_us, &tracker_only_us, &monitor_only_us}) {
+      v->reserve(static_cast<size_t>(opt.iterations) * decimation);
+    }
+    r.cop_enabled = config.cop_filter.enabled;
+    if (std::getenv("HANDOFF_BENCH_ATTRIBUTE_TIMED")) handoff::bench::set_attribution(true);
     // Observations the controller fed the policy, replayed for the raw-inference figure.
     std::vector<std::vector<float>> seen_obs;
     const size_t keep_obs = 64;
     seen_obs.reserve(keep_obs);
     while (static_cast<int>(policy_us.size()) < opt.iterations) {
-      const handoff::bench::AllocationCount scope;
-      const double us = tick();
-      const long allocs = scope.count();
+      double us = 0.0;
+      long allocs = 0;
+      {  // the tick alone: the bookkeeping below allocates (seen_obs) and is not the controller's
+        const handoff::bench::AllocationCount scope;
+        us = tick();
+        allocs = scope.count();
+      }
       const handoff::TickTelemetry& t = controller.telemetry();
       if (controller.mode() != SafetyMode::kPolicy) {
         std::fprintf(stderr, "handoff-bench: controller left POLICY during the run\n");
@@ -283,12 +316,18 @@ int main(int argc, char** argv) {
         obs_us.push_back(t.obs_us);
         inference_us.push_back(t.policy_us);
         wbc_us.push_back(t.wbc_us);
+        action_us.push_back(t.action_us);
+        if (r.cop_enabled) cop_us.push_back(t.cop_us);
+        tracker_stage_us.push_back(t.tracker_us);
+        monitor_us.push_back(t.monitor_us);
         r.policy_tick_allocs_max = std::max(r.policy_tick_allocs_max, allocs);
         r.policy_tick_allocs_mean += static_cast<double>(allocs);
         ++r.policy_ticks;
         if (seen_obs.size() < keep_obs) seen_obs.push_back(t.observation);
       } else {
         tracker_us.push_back(us);
+        tracker_only_us.push_back(t.tracker_us);
+        monitor_only_us.push_back(t.monitor_us);
         r.tracker_ticks_allocs_total += allocs;
         ++r.tracker_ticks;
       }
@@ -301,6 +340,30 @@ int main(int argc, char** argv) {
     r.overhead_per_tick = summarize(overhead_us);
     r.stage_obs = summarize(obs_us);
     r.stage_inference = summarize(inference_us);
+    r.stage_action = summarize(action_us);
+    r.stage_cop = summarize(cop_us);
+    r.stage_tracker = summarize(tracker_stage_us);
+    r.stage_monitor = summarize(monitor_us);
+    r.stage_tracker_only = summarize(tracker_only_us);
+    r.stage_monitor_only = summarize(monitor_only_us);
+
+    // ---- 1b. who allocates: the same ticks again, each allocation attributed by its stack.
+    if (std::getenv("HANDOFF_BENCH_ATTRIBUTE_TIMED")) handoff::bench::print_our_allocation_stacks(stderr);
+    r.attribution = handoff::bench::set_attribution(true);
+    handoff::bench::clear_our_allocation_stacks();
+    while (r.attributed_policy_ticks < opt.iterations) {
+      const handoff::bench::AllocationCount scope;
+      tick();
+      if (controller.telemetry().policy_ran) {
+        ++r.attributed_policy_ticks;
+        r.attributed_policy_ours += scope.ours();
+        r.attributed_policy_ort += scope.ort();
+      } else {
+        ++r.attributed_tracker_ticks;
+        r.attributed_tracker_ours += scope.ours();
+      }
+    }
+    handoff::bench::set_attribution(false);
     if (contract.is_composite()) {
       r.stage_wbc_walking = summarize(wbc_us);
       // Stance: stand still at z 0.60 (the stance solves every policy tick from blend start).
@@ -448,14 +511,32 @@ int main(int argc, char** argv) {
     std::printf("  policy tick / raw inference (p50)      %.3f\n", ratio);
     print_stats("overhead per tick (tick - Run)", r.overhead_per_tick);
     print_stats("overhead direct (obs+copy+action)", r.overhead_direct);
-    std::printf("  allocations: tracker ticks %ld in %ld ticks; policy tick mean %.1f max %ld; "
-                "ORT Run mean %.1f max %ld; ours per policy tick %.1f; obs+action %ld in %d steps\n",
+    std::printf("  allocations: tracker ticks %ld in %ld ticks; policy tick mean %.2f max %ld; "
+                "ORT Run (bare) mean %.1f max %ld; obs+action %ld in %d steps\n",
                 r.tracker_ticks_allocs_total, r.tracker_ticks, r.policy_tick_allocs_mean, r.policy_tick_allocs_max,
-                r.ort_run_allocs_mean, r.ort_run_allocs_max, r.policy_tick_allocs_mean - r.ort_run_allocs_mean,
-                r.direct_allocs_total, opt.iterations);
+                r.ort_run_allocs_mean, r.ort_run_allocs_max, r.direct_allocs_total, opt.iterations);
+    const double policy_ticks_a = static_cast<double>(std::max<long>(1, r.attributed_policy_ticks));
+    if (r.attribution) {
+      std::printf("  allocations by whom (%ld policy + %ld tracker-only ticks): per policy tick ORT %.2f, ours %.4f "
+                  "(%ld); tracker-only ticks ours %ld  target ours 0: %s\n",
+                  r.attributed_policy_ticks, r.attributed_tracker_ticks,
+                  static_cast<double>(r.attributed_policy_ort) / policy_ticks_a,
+                  static_cast<double>(r.attributed_policy_ours) / policy_ticks_a, r.attributed_policy_ours,
+                  r.attributed_tracker_ours,
+                  r.attributed_policy_ours + r.attributed_tracker_ours == 0 ? "PASS" : "MISS");
+      handoff::bench::print_our_allocation_stacks(stdout);
+    } else {
+      std::printf("  allocations by whom: not attributed (libonnxruntime not found in the process)\n");
+    }
+    print_stats("stage: observation build", r.stage_obs);
+    print_stats("stage: inference (Session::Run)", r.stage_inference);
+    print_stats("stage: action processing", r.stage_action);
+    if (r.cop_enabled) print_stats("stage: CoP filter", r.stage_cop);
+    print_stats("stage: tracker (policy tick)", r.stage_tracker);
+    print_stats("stage: fault monitor (policy tick)", r.stage_monitor);
+    print_stats("stage: tracker (tracker-only tick)", r.stage_tracker_only);
+    print_stats("stage: fault monitor (tracker-only tick)", r.stage_monitor_only);
     if (contract.is_composite()) {
-      print_stats("stage: observation build", r.stage_obs);
-      print_stats("stage: inference (Session::Run)", r.stage_inference);
       print_stats("stage: composite IK + feed-forward (walking)", r.stage_wbc_walking);
       print_stats("stage: composite IK + stance (z 0.60)", r.stage_wbc_stance);
       std::printf("  composite: target IK + stance p99 <= 20 us: %s; allocations on %ld stance tracker ticks: %ld\n",
@@ -484,13 +565,27 @@ int main(int argc, char** argv) {
         << "  \"stage_inference_us\": " << stats_json(r.stage_inference) << ",\n"
         << "  \"stage_wbc_walking_us\": " << stats_json(r.stage_wbc_walking) << ",\n"
         << "  \"stage_wbc_stance_us\": " << stats_json(r.stage_wbc_stance) << ",\n"
+        << "  \"cop_filter\": " << (r.cop_enabled ? "true" : "false") << ",\n"
+        << "  \"stage_action_us\": " << stats_json(r.stage_action) << ",\n"
+        << "  \"stage_cop_us\": " << stats_json(r.stage_cop) << ",\n"
+        << "  \"stage_tracker_us\": " << stats_json(r.stage_tracker) << ",\n"
+        << "  \"stage_monitor_us\": " << stats_json(r.stage_monitor) << ",\n"
+        << "  \"stage_tracker_only_us\": " << stats_json(r.stage_tracker_only) << ",\n"
+        << "  \"stage_monitor_only_us\": " << stats_json(r.stage_monitor_only) << ",\n"
         << "  \"allocations\": {\"tracker_ticks\": " << r.tracker_ticks << ", \"tracker_ticks_total\": "
         << r.tracker_ticks_allocs_total << ", \"tracker_per_tick\": " << r.tracker_ticks_allocs_per_tick
         << ", \"policy_tick_mean\": " << r.policy_tick_allocs_mean << ", \"policy_tick_max\": "
         << r.policy_tick_allocs_max << ", \"ort_run_mean\": " << r.ort_run_allocs_mean
-        << ", \"ort_run_max\": " << r.ort_run_allocs_max << ", \"ours_per_policy_tick\": "
-        << (r.policy_tick_allocs_mean - r.ort_run_allocs_mean) << ", \"obs_action_total\": "
-        << r.direct_allocs_total << "},\n"
+        << ", \"ort_run_max\": " << r.ort_run_allocs_max << ", \"attributed\": " << (r.attribution ? "true" : "false")
+        << ", \"attributed_policy_ticks\": " << r.attributed_policy_ticks
+        << ", \"attributed_tracker_ticks\": " << r.attributed_tracker_ticks
+        << ", \"policy_tick_ort_mean\": " << static_cast<double>(r.attributed_policy_ort) / policy_ticks_a
+        << ", \"ours_policy_ticks_total\": " << r.attributed_policy_ours
+        << ", \"ours_tracker_ticks_total\": " << r.attributed_tracker_ours
+        << ", \"ours_per_policy_tick\": "
+        << (r.attribution ? static_cast<double>(r.attributed_policy_ours) / policy_ticks_a
+                          : r.policy_tick_allocs_mean - r.ort_run_allocs_mean)
+        << ", \"obs_action_total\": " << r.direct_allocs_total << "},\n"
         << "  \"jitter_abs_us\": " << stats_json(r.jitter_abs) << ",\n"
         << "  \"period_us\": " << stats_json(r.period) << ",\n"
         << "  \"wake_latency_us\": " << stats_json(r.wake_latency) << ",\n"

@@ -120,6 +120,7 @@ CommandLine::Result CommandLine::parse(int argc, const char* const* argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
     if (arg == "-h" || arg == "--help") return Result::kHelp;
+    if (arg == "--version") return Result::kVersion;
     const auto option = std::find_if(options_.begin(), options_.end(), [&](const Option& o) { return o.name == arg; });
     if (option == options_.end()) {
       error_ = "unknown argument '" + arg + "'";

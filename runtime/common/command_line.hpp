@@ -15,7 +15,7 @@ namespace handoff {
 
 class CommandLine {
  public:
-  enum class Result { kOk, kHelp, kError };
+  enum class Result { kOk, kHelp, kVersion, kError };
 
   CommandLine& text(std::string name, std::string* out);
   CommandLine& text(std::string name, std::optional<std::string>* out);
@@ -32,7 +32,8 @@ class CommandLine {
   // An option that must be given (checked after parsing).
   CommandLine& required(std::string name);
 
-  // -h/--help gives kHelp; on kError, error() says what was wrong (without a program prefix).
+  // -h/--help gives kHelp, --version kVersion (print_version in common/version.hpp); on
+  // kError, error() says what was wrong (without a program prefix).
   Result parse(int argc, const char* const* argv);
   const std::string& error() const { return error_; }
   bool given(const std::string& name) const;

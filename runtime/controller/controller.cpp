@@ -56,6 +56,7 @@ struct Controller::Impl {
   std::vector<double> motor_targets;
   JointCommand output;
   TickTelemetry telemetry;
+  double set_targets_us = 0.0;    // this tick's policy step handing targets to the tracker
 
   void enter_mode(SafetyMode mode, const RobotState& state, int64_t time_ns) {
     if (mode == SafetyMode::kStandUp) tracker.begin_stand_up(state, time_ns);
@@ -99,22 +100,30 @@ struct Controller::Impl {
     std::copy(obs.begin(), obs.end(), telemetry.observation.begin());
     const float* raw = policy.output();
     for (int i = 0; i < contract.num_actions(); ++i) telemetry.action[i] = raw[i];
-    if (!action.process(raw, last_action.data(), motor_targets.data())) {
+    const bool finite = action.process(raw, last_action.data(), motor_targets.data());
+    Clock::time_point t3 = Clock::now();
+    telemetry.action_us = micros(t2, t3);
+    if (!finite) {
       safety.fault("non-finite action", time_ns, tick);
       return false;
     }
     if (composite) {
-      const Clock::time_point t3 = Clock::now();
       wbc.compose(state, command, motor_targets.data(), gains_kp.data(), gains_kd.data(), gains_ff.data());
       tracker.set_policy_gains(gains_kp.data(), gains_kd.data(), gains_ff.data());
-      telemetry.wbc_us = micros(t3, Clock::now());
+      const Clock::time_point t4 = Clock::now();
+      telemetry.wbc_us = micros(t3, t4);
       telemetry.wbc = wbc.status();
+      t3 = t4;
     }
     if (cop_filter.configured()) {
       telemetry.cop = cop_filter.apply(state.q.data(), state.dq.data(), state.imu.quat_wxyz, state.imu.gyro,
                                        motor_targets.data());
+      const Clock::time_point t5 = Clock::now();
+      telemetry.cop_us = micros(t3, t5);
+      t3 = t5;
     }
     tracker.set_targets(motor_targets.data());
+    set_targets_us = micros(t3, Clock::now());
     telemetry.policy_ran = true;
     return true;
   }
@@ -143,8 +152,11 @@ struct Controller::Impl {
   }
 
   void step(int64_t time_ns, const RobotState& state) {
+    const Clock::time_point t0 = Clock::now();
     check_faults(time_ns, state);
     check_remote(time_ns, state);
+    telemetry.monitor_us = micros(t0, Clock::now());
+    set_targets_us = 0.0;
     const CommandVector& command = command_gate.current(time_ns);
     telemetry.command = command;
 
@@ -163,9 +175,12 @@ struct Controller::Impl {
     }
     // The policy step may have faulted: re-read the mode for the output.
     switch (safety.mode()) {
-      case SafetyMode::kPolicy:
+      case SafetyMode::kPolicy: {
+        const Clock::time_point t1 = Clock::now();
         tracker.write_policy(&output);
+        telemetry.tracker_us = set_targets_us + micros(t1, Clock::now());
         break;
+      }
       case SafetyMode::kStandUp:
         break;  // written above
       case SafetyMode::kPassive:

@@ -116,8 +116,11 @@ struct TickTelemetry {
   CopFilterResult cop;                 // the CoP filter's last policy-tick verdict
   bool composite = false;              // a composite contract: `wbc` is filled on policy ticks
   WbcStatus wbc;
+  // Stage times in µs. obs/policy (Session::Run)/action/wbc/cop: the last policy tick's;
+  // monitor (fault monitor + remote) and tracker (targets in, command out): this tick's.
   double obs_us = 0.0, policy_us = 0.0, tick_us = 0.0;
   double wbc_us = 0.0;                 // the composite's IK (and stance) on the last policy tick
+  double action_us = 0.0, cop_us = 0.0, monitor_us = 0.0, tracker_us = 0.0;
   int64_t overruns = 0;
 };
 

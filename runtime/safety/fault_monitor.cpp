@@ -178,8 +178,11 @@ int FaultMonitor::check(const RobotState& state, const FaultInputs& inputs) {
   // The link: the state's age, and whether the robot's tick still advances.
   // In double: a sender-supplied time may be anything (no signed overflow).
   const double age_s = (static_cast<double>(now) - static_cast<double>(state.time_ns)) * 1e-9;
-  std::snprintf(text_, sizeof(text_), "stale state: %.3f s old > %.3f s", age_s, t.state_timeout_s);
-  set(FaultId::kStaleState, age_s > t.state_timeout_s, text_);
+  const bool stale = age_s > t.state_timeout_s;
+  if (rising(FaultId::kStaleState, stale)) {
+    std::snprintf(text_, sizeof(text_), "stale state: %.3f s old > %.3f s", age_s, t.state_timeout_s);
+  }
+  set(FaultId::kStaleState, stale, text_);
   if (!have_tick_ || state.tick != last_tick_ || state.time_ns != last_state_time_ns_) {
     have_tick_ = true;
     last_tick_ = state.tick;
@@ -187,14 +190,20 @@ int FaultMonitor::check(const RobotState& state, const FaultInputs& inputs) {
     last_tick_change_ns_ = now;
   }
   const double silent_s = (static_cast<double>(now) - static_cast<double>(last_tick_change_ns_)) * 1e-9;
-  std::snprintf(text_, sizeof(text_), "lost connection: no new robot state for %.3f s > %.3f s (tick %lld)",
-                silent_s, t.lost_connection_s, static_cast<long long>(last_tick_));
-  set(FaultId::kLostConnection, silent_s > t.lost_connection_s, text_);
+  const bool lost = silent_s > t.lost_connection_s;
+  if (rising(FaultId::kLostConnection, lost)) {
+    std::snprintf(text_, sizeof(text_), "lost connection: no new robot state for %.3f s > %.3f s (tick %lld)",
+                  silent_s, t.lost_connection_s, static_cast<long long>(last_tick_));
+  }
+  set(FaultId::kLostConnection, lost, text_);
 
   if (!bad) {
     const double tilt = tilt_angle(state.imu.quat_wxyz);
-    std::snprintf(text_, sizeof(text_), "tilt %.3f rad > %.3f rad", tilt, t.max_tilt_rad);
-    set(FaultId::kOrientation, tilt > t.max_tilt_rad, text_);
+    const bool tilted = tilt > t.max_tilt_rad;
+    if (rising(FaultId::kOrientation, tilted)) {
+      std::snprintf(text_, sizeof(text_), "tilt %.3f rad > %.3f rad", tilt, t.max_tilt_rad);
+    }
+    set(FaultId::kOrientation, tilted, text_);
 
     int worst = -1;
     for (size_t i = 0; i < n; ++i) {
@@ -211,9 +220,12 @@ int FaultMonitor::check(const RobotState& state, const FaultInputs& inputs) {
 
     const auto& g = state.imu.gyro;
     const double rate = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
-    std::snprintf(text_, sizeof(text_), "base angular velocity %.2f rad/s > %.2f rad/s", rate,
-                  t.max_angular_velocity_rad_s);
-    set(FaultId::kAngularVelocity, rate > t.max_angular_velocity_rad_s, text_);
+    const bool spinning = rate > t.max_angular_velocity_rad_s;
+    if (rising(FaultId::kAngularVelocity, spinning)) {
+      std::snprintf(text_, sizeof(text_), "base angular velocity %.2f rad/s > %.2f rad/s", rate,
+                    t.max_angular_velocity_rad_s);
+    }
+    set(FaultId::kAngularVelocity, spinning, text_);
   }
 
   // Motor health, where the link reports it.
@@ -227,10 +239,13 @@ int FaultMonitor::check(const RobotState& state, const FaultInputs& inputs) {
     const bool was = active(FaultId::kMotorTemperature);
     const double threshold = was ? t.motor_temperature_limit_c - t.motor_temperature_hysteresis_c
                                  : t.motor_temperature_limit_c;
-    std::snprintf(text_, sizeof(text_), "motor '%s' temperature %.0f C > %.0f C (clears below %.0f C)",
-                  joint_names_[hottest].c_str(), temp, t.motor_temperature_limit_c,
-                  t.motor_temperature_limit_c - t.motor_temperature_hysteresis_c);
-    set(FaultId::kMotorTemperature, !(temp <= threshold), text_);
+    const bool hot = !(temp <= threshold);
+    if (rising(FaultId::kMotorTemperature, hot)) {
+      std::snprintf(text_, sizeof(text_), "motor '%s' temperature %.0f C > %.0f C (clears below %.0f C)",
+                    joint_names_[hottest].c_str(), temp, t.motor_temperature_limit_c,
+                    t.motor_temperature_limit_c - t.motor_temperature_hysteresis_c);
+    }
+    set(FaultId::kMotorTemperature, hot, text_);
   } else {
     set(FaultId::kMotorTemperature, false, "");
   }
@@ -251,9 +266,12 @@ int FaultMonitor::check(const RobotState& state, const FaultInputs& inputs) {
     set(FaultId::kMotorFault, false, "");
   }
   if (std::isfinite(h.supply_voltage) && t.battery_min_voltage_v > 0.0) {
-    std::snprintf(text_, sizeof(text_), "battery: motor supply %.1f V < %.1f V", h.supply_voltage,
-                  t.battery_min_voltage_v);
-    set(FaultId::kBattery, h.supply_voltage < t.battery_min_voltage_v, text_);
+    const bool low = h.supply_voltage < t.battery_min_voltage_v;
+    if (rising(FaultId::kBattery, low)) {
+      std::snprintf(text_, sizeof(text_), "battery: motor supply %.1f V < %.1f V", h.supply_voltage,
+                    t.battery_min_voltage_v);
+    }
+    set(FaultId::kBattery, low, text_);
   } else {
     set(FaultId::kBattery, false, "");  // not reported (any more): not judged
   }
@@ -261,8 +279,11 @@ int FaultMonitor::check(const RobotState& state, const FaultInputs& inputs) {
   // The planner: silent for too long once it has spoken.
   if (inputs.command_seen) {
     const double silent = (static_cast<double>(now) - static_cast<double>(inputs.last_command_ns)) * 1e-9;
-    std::snprintf(text_, sizeof(text_), "planner command stale: none for %.2f s > %.2f s", silent, t.command_stale_s);
-    set(FaultId::kCommandStale, silent > t.command_stale_s, text_);
+    const bool quiet = silent > t.command_stale_s;
+    if (rising(FaultId::kCommandStale, quiet)) {
+      std::snprintf(text_, sizeof(text_), "planner command stale: none for %.2f s > %.2f s", silent, t.command_stale_s);
+    }
+    set(FaultId::kCommandStale, quiet, text_);
   } else {
     set(FaultId::kCommandStale, false, "");
   }
@@ -274,9 +295,12 @@ int FaultMonitor::check(const RobotState& state, const FaultInputs& inputs) {
     overrun_run_ = 0;
   }
   last_overruns_ = inputs.overruns_total;
-  std::snprintf(text_, sizeof(text_), "loop overruns on %d ticks in a row (limit %d)", overrun_run_,
-                t.loop_overruns_in_a_row);
-  set(FaultId::kLoopOverruns, overrun_run_ >= t.loop_overruns_in_a_row, text_);
+  const bool overrunning = overrun_run_ >= t.loop_overruns_in_a_row;
+  if (rising(FaultId::kLoopOverruns, overrunning)) {
+    std::snprintf(text_, sizeof(text_), "loop overruns on %d ticks in a row (limit %d)", overrun_run_,
+                  t.loop_overruns_in_a_row);
+  }
+  set(FaultId::kLoopOverruns, overrunning, text_);
 
   // What the active faults refuse.
   blocking_start_.clear();

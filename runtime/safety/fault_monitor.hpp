@@ -64,6 +64,9 @@ class FaultMonitor {
 
  private:
   void set(FaultId id, bool condition, const char* detail);
+  // Whether set(id, condition, ...) would read its detail: the text is formatted only
+  // then (a rising edge), not on every tick.
+  bool rising(FaultId id, bool condition) const { return condition && enabled(id) && !active(id); }
   bool enabled(FaultId id) const { return reaction(id) != FaultReaction::kOff; }
 
   SafetyThresholds thresholds_{};

@@ -51,6 +51,7 @@
 
 #include "common/command_line.hpp"
 #include "common/robot_config.hpp"
+#include "common/version.hpp"
 #include "common/yaml_fields.hpp"
 #include "loop/rate_loop.hpp"
 #include "sim_bridge/mujoco_sim.hpp"
@@ -100,6 +101,7 @@ void print_usage(FILE* out) {
                "                          [--transport lcm|dds] [--lcm-url URL] [--lockstep] [--physics-hz 500] [--duration S] [--band]\n"
                "                          [--height-offset M] [--command-timeout-ms 50] [--reply-timeout S]\n"
                "                          [--gripper-topic HANDOFF_GRIPPER] [--objects-topic HANDOFF_SIM_OBJECTS]\n"
+               "       handoff-sim-bridge --version\n"
                "  --config supplies topic names and the LCM URL (defaults: the HANDOFF_* topics, udpm ttl=0);\n"
                "  with --transport dds also transport.dds (domain, interface, peers, mode_machine).\n"
                "  Generate the scene with: python -m handoff_tools.sim.scene --robot ROBOT_YAML --out SCENE_XML\n");
@@ -135,6 +137,9 @@ bool parse_args(int argc, char** argv, Options* options) {
   switch (line.parse(argc, argv)) {
     case handoff::CommandLine::Result::kHelp:
       print_usage(stdout);
+      std::exit(0);
+    case handoff::CommandLine::Result::kVersion:
+      handoff::print_version(stdout, "handoff-sim-bridge");
       std::exit(0);
     case handoff::CommandLine::Result::kError:
       std::fprintf(stderr, "[sim-bridge] %s\n", line.error().c_str());

@@ -9,7 +9,11 @@ if(_test_sources)
   endif()
   target_compile_definitions(handoff_tests PRIVATE
     HANDOFF_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
-    HANDOFF_SITE_PACKAGES="${HANDOFF_SITE_PACKAGES}")
+    HANDOFF_SITE_PACKAGES="${HANDOFF_SITE_PACKAGES}"
+    HANDOFF_PROJECT_VERSION="${PROJECT_VERSION}")
+  if(TARGET handoff-bench)
+    target_compile_definitions(handoff_tests PRIVATE HANDOFF_BENCH_EXE="$<TARGET_FILE:handoff-bench>")
+  endif()
   include(GoogleTest)
   gtest_discover_tests(handoff_tests WORKING_DIRECTORY "${CMAKE_SOURCE_DIR}" DISCOVERY_TIMEOUT 60)
 endif()

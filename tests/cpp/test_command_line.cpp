@@ -71,6 +71,14 @@ TEST(CommandLine, HelpWins) {
   EXPECT_EQ(p.parse({"--scene", "s", "-h"}), CommandLine::Result::kHelp);
 }
 
+// --version answers before anything is checked, required options included.
+TEST(CommandLine, VersionWins) {
+  Parsed p;
+  EXPECT_EQ(p.parse({"--version"}), CommandLine::Result::kVersion);
+  EXPECT_EQ(p.parse({"--rate", "5", "--version", "--bogus"}), CommandLine::Result::kVersion);
+  EXPECT_EQ(p.line.error(), "");
+}
+
 TEST(CommandLine, BadInputIsAnErrorNamingTheOption) {
   const std::vector<std::pair<std::vector<const char*>, std::string>> cases = {
       {{"--scene"}, "--scene needs a value"},

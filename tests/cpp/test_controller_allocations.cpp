@@ -2,6 +2,7 @@
 // links runtime/bench/allocation_counter.cpp (its global operator new/delete count
 // only inside an AllocationCount scope, so the rest of the suite is unaffected).
 #include <algorithm>
+#include <cmath>
 #include <new>
 #include <vector>
 
@@ -85,6 +86,94 @@ TEST(ControllerAllocations, SteadyStateUpdateDoesNotAllocate) {
   EXPECT_LE(policy_tick_allocations_max, ort_run_allocations)
       << "a policy tick allocates more than ONNX Runtime's own Run (" << ort_run_allocations << ")";
   RecordProperty("ort_run_allocations", static_cast<int>(ort_run_allocations));
+}
+
+// Attribution by call stack: what Session::Run allocates is ONNX Runtime's, a plain new
+// in our code is ours.
+TEST(AllocationCount, AttributesOnnxRuntimeAndOurs) {
+  test::ensure_site_packages();
+  const PolicyContract contract = PolicyContract::load(test::holosoma_yaml());
+  PolicyRunner bare;
+  bare.load(contract);
+  bare.run();
+  ASSERT_TRUE(bench::set_attribution(true)) << "libonnxruntime not found in the process";
+  long ort = 0, ours = 0, total = 0;
+  {
+    bench::AllocationCount scope;
+    int* volatile mine = new int(3);
+    delete mine;
+    bare.run();
+    ort = scope.ort();
+    ours = scope.ours();
+    total = scope.count();
+  }
+  bench::set_attribution(false);
+  bench::clear_our_allocation_stacks();
+  EXPECT_EQ(ours, 1);
+  EXPECT_GT(ort, 0);
+  EXPECT_EQ(ort + ours, total);
+}
+
+// The student's contract (11-frame history, 1177 inputs) with the CoP filter on, as
+// sim.yaml runs it: walking, turning and reaching, nothing of ours allocates on any
+// tick. ONNX Runtime's own count per Run varies from call to call, so a policy tick's
+// total minus a bare Run's is no measure of ours: each allocation is attributed by stack.
+TEST(ControllerAllocations, StudentContractAllocatesNothingOfOurs) {
+  test::ensure_site_packages();
+  const RobotConfig robot = RobotConfig::load(test::robot_yaml());
+  const PolicyContract contract =
+      PolicyContract::load(test::source_path("config/policies/handoff_student_cpu_demo.onnx"));
+  ASSERT_EQ(contract.observation.history_length, 11);
+  ControllerConfig config = ControllerConfig::load(test::source_path("config/runtime/sim.yaml"));
+  ASSERT_TRUE(config.cop_filter.enabled);
+  config.stand_up_duration_s = 0.05;
+  Controller controller;
+  controller.configure(robot, contract, config);
+  int64_t time_ns = 1'000'000'000;
+  controller.activate(time_ns);
+  RobotState state = test::standing_state(robot, time_ns);
+  controller.request(OperatorRequest::kStart, time_ns);
+  int64_t k = 0;
+  const std::vector<double> pose = robot.default_pose();
+  auto tick = [&] {
+    time_ns += 2'000'000;
+    state.time_ns = time_ns;
+    ++state.tick;
+    // small deterministic motion: the CoP filter and the gait clock see changing states
+    for (int j = 0; j < robot.num_joints(); ++j) state.q[j] = pose[j] + 0.01 * std::sin(0.01 * k + j);
+    ++k;
+    controller.update(time_ns, 2'000'000, state);
+  };
+  CommandVector command = contract.command.hold;
+  controller.set_command(command, time_ns);
+  for (int i = 0; i < 200; ++i) tick();  // through stand-up into POLICY, warm
+  ASSERT_EQ(controller.mode(), SafetyMode::kPolicy);
+
+  ASSERT_TRUE(bench::set_attribution(true));
+  bench::clear_our_allocation_stacks();
+  long ours = 0, ort = 0, policy_runs = 0;
+  for (int i = 0; i < 3000; ++i) {
+    bench::AllocationCount scope;
+    if (i % 25 == 0) {  // a 20 Hz planner: walk, turn, change height and wrists in turn
+      command = contract.command.hold;
+      command[kVx] = 0.3 * std::sin(0.002 * i);
+      command[kWz] = 0.2 * std::cos(0.003 * i);
+      command[kHeight] += 0.02 * std::sin(0.004 * i);
+      command[kLeftWristX] += 0.05 * std::sin(0.005 * i);
+      controller.set_command(command, time_ns);
+    }
+    tick();
+    ours += scope.ours();
+    ort += scope.ort();
+    if (controller.telemetry().policy_ran) ++policy_runs;
+  }
+  bench::set_attribution(false);
+  EXPECT_EQ(controller.mode(), SafetyMode::kPolicy);
+  EXPECT_EQ(policy_runs, 300);
+  EXPECT_GT(ort, 0);
+  EXPECT_EQ(ours, 0) << "allocations of ours in 3000 ticks; their stacks follow on stderr";
+  if (ours != 0) bench::print_our_allocation_stacks(stderr);
+  bench::clear_our_allocation_stacks();
 }
 
 // The compiled IK arm head runs at the policy rate inside the eval stepper: its steps
