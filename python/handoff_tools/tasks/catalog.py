@@ -171,6 +171,21 @@ class ObjectState:
     pos: np.ndarray
     speed: float
     held: bool
+    quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)   # wxyz, world
+
+    def bottom(self, half_size) -> float:
+        """The lowest point of the box: its centre minus its vertical half-extent in the pose it
+        is in (a box lying on its side rests on a side face)."""
+        from handoff_tools.geometry import quat_to_matrix
+
+        r = quat_to_matrix(self.quat)
+        return float(self.pos[2] - np.abs(r[2]) @ np.asarray(half_size, float))
+
+    @property
+    def upright(self) -> bool:
+        from handoff_tools.geometry import quat_to_matrix
+
+        return bool(quat_to_matrix(self.quat)[2, 2] > 0.9)
 
 
 def judge(spec: TaskSpec, scene: TaskScene, objects: dict[str, ObjectState], tolerance_m: float = 0.05) -> str | None:
@@ -184,7 +199,7 @@ def judge(spec: TaskSpec, scene: TaskScene, objects: dict[str, ObjectState], tol
             return f"'{goal.object}' is not at rest ({obj.speed:.2f} m/s)"
         outside = np.maximum(np.abs(obj.pos[:2] - np.array(region.pos[:2])) - np.array(region.half_size[:2]), 0.0)
         horizontal = float(np.linalg.norm(outside))
-        height = float(obj.pos[2] - size[2] - region.top)
+        height = obj.bottom(size) - float(region.top)
         if horizontal > tolerance_m or not -0.01 <= height <= tolerance_m:
             return (f"'{goal.object}' is {horizontal * 100:.1f} cm beside and {height * 100:+.1f} cm above "
                     f"'{goal.region}' (tolerance {tolerance_m * 100:.0f} cm)")

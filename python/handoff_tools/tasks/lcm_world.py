@@ -175,7 +175,8 @@ class LcmWorld:
         for name, pose in zip(now.names, now.pose):
             p = np.asarray(pose[:3], float)
             p0 = np.asarray(before.get(name, pose)[:3], float)
-            out[name] = ObjectState(p, float(np.linalg.norm(p - p0) / PERIOD_S), name in held)
+            out[name] = ObjectState(p, float(np.linalg.norm(p - p0) / PERIOD_S), name in held,
+                                    tuple(float(v) for v in pose[3:7]))
         return out
 
     def close(self) -> dict | None:

@@ -164,8 +164,8 @@ def goal_report(spec: TaskSpec, scene: TaskScene, objects: dict[str, ObjectState
     out = []
     for goal in spec.goals:
         obj, region = objects[goal.object], scene.box(goal.region)
-        bottom = float(obj.pos[2] - scene.box(goal.object).half_size[2])
-        out.append({"object": goal.object, "region": goal.region, "held": bool(obj.held),
+        bottom = obj.bottom(scene.box(goal.object).half_size)
+        out.append({"object": goal.object, "region": goal.region, "held": bool(obj.held), "upright": obj.upright,
                     "pos": [round(float(v), 4) for v in obj.pos],
                     "from_centre_m": round(float(np.linalg.norm(obj.pos[:2] - np.array(region.pos[:2]))), 4),
                     "above_top_m": round(bottom - float(region.top), 4)})
@@ -188,5 +188,6 @@ def object_states(model, qpos_now: np.ndarray, qpos_before: np.ndarray, dt: floa
     for name in names:
         adr = model.jnt_qposadr[model.body(name).jntadr[0]]
         p, p0 = np.asarray(qpos_now[adr:adr + 3]), np.asarray(qpos_before[adr:adr + 3])
-        out[name] = ObjectState(p.copy(), float(np.linalg.norm(p - p0) / dt), name in held)
+        quat = tuple(float(v) for v in qpos_now[adr + 3:adr + 7])
+        out[name] = ObjectState(p.copy(), float(np.linalg.norm(p - p0) / dt), name in held, quat)
     return out
