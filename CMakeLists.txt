@@ -18,13 +18,28 @@ set(HANDOFF_ORT_HEADERS "${CMAKE_SOURCE_DIR}/build/deps/onnxruntime/include" CAC
     "ONNX Runtime headers (scripts/fetch_onnxruntime_headers.sh)")
 option(HANDOFF_BUILD_TESTS "Build the C++ tests" ON)
 option(HANDOFF_BUILD_BINDINGS "Build the pybind11 module" ON)
+# A libFuzzer tree (clang): only the fuzz targets of the YAML loaders (tests/cpp/fuzz),
+# none of the binaries, tests or bindings.
+option(HANDOFF_FUZZ "Build only the libFuzzer targets (clang)" OFF)
+if(HANDOFF_FUZZ)
+  set(HANDOFF_BUILD_TESTS OFF)
+  set(HANDOFF_BUILD_BINDINGS OFF)
+endif()
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_SOURCE_DIR}/cmake")
 include(HandoffDependencies)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
-add_subdirectory(runtime)
+if(HANDOFF_FUZZ)
+  # The fuzz targets need the generated LCM types from runtime/, nothing else of it.
+  set(HANDOFF_WITH_DDS OFF)
+  add_subdirectory(runtime EXCLUDE_FROM_ALL)
+  enable_testing()
+  add_subdirectory(tests/cpp/fuzz)
+else()
+  add_subdirectory(runtime)
+endif()
 if(HANDOFF_BUILD_BINDINGS)
   add_subdirectory(bindings)
 endif()

@@ -54,4 +54,13 @@ say "building (Release)"
 cmake -S . -B build/release -G Ninja -DCMAKE_BUILD_TYPE=Release \
       -DHANDOFF_PYTHON="$venv/bin/python" >/dev/null
 cmake --build build/release -j"$(nproc)"
+
+# --- libFuzzer tree of the YAML loaders: configured here, built and run by `make test` ---
+if [ ! -f build/fuzz-config/build.ninja ] && command -v clang++ >/dev/null &&
+   echo 'extern "C" int LLVMFuzzerTestOneInput(const unsigned char*, unsigned long) { return 0; }' |
+     clang++ -x c++ -fsanitize=fuzzer - -o "$stamp_dir/fuzz-probe" 2>/dev/null; then
+  say "configuring the fuzz targets (clang, build/fuzz-config)"
+  cmake -S . -B build/fuzz-config -G Ninja -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ \
+        -DHANDOFF_FUZZ=ON -DHANDOFF_PYTHON="$venv/bin/python" >/dev/null
+fi
 say "ready: make demo | make test"

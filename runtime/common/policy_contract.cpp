@@ -177,6 +177,7 @@ PolicyContract PolicyContract::parse_yaml(const std::string& yaml_text, const st
     c.robot = get_string(root, "robot", "", file);
 
     YAML::Node onnx = require(root, "onnx", "", file);
+    if (!onnx.IsMap()) fail(file, "onnx", "expected a mapping (file, input, output)");
     YAML::Node onnx_file = onnx["file"];
     if (!onnx_file.IsDefined()) fail(file, "onnx.file", "missing (use null for a template)");
     if (!onnx_file.IsNull()) c.onnx_path = resolve_onnx_file(as_string(onnx_file, "onnx.file", file), file);
@@ -273,6 +274,9 @@ PolicyContract PolicyContract::parse_yaml(const std::string& yaml_text, const st
     throw;
   } catch (const ConfigError& e) {
     throw ContractError(e.what());
+  } catch (const YAML::Exception& e) {
+    // A node of an unexpected kind the checks above missed: still a refusal naming the file.
+    throw ContractError(file + ": " + e.what());
   }
 }
 
