@@ -129,6 +129,19 @@ TEST_F(PolicyContractTest, ParseErrorsNameTheField) {
   }
 }
 
+// Found by fuzz_contract_yaml: a section of the wrong kind (here `onnx` as a scalar) is a
+// ContractError naming the file and the field, not a yaml-cpp exception escaping the loader.
+TEST_F(PolicyContractTest, SectionOfTheWrongKindIsAContractError) {
+  const std::string file = test::source_path("config/policies/x.yaml");
+  try {
+    edited("onnx:\n  file: [^\n]*\n  input: [^\n]*\n  output: [^\n]*\n", "onnx:\n  file :G1 pkg:holosoma_inf\n");
+    ADD_FAILURE() << "did not throw";
+  } catch (const ContractError& e) {
+    EXPECT_NE(std::string(e.what()).find("onnx"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(file), std::string::npos) << e.what();
+  }
+}
+
 TEST_F(PolicyContractTest, OnnxMetadataContract) {
   TempDir dir;
   // An Identity model carrying a (template-derived) contract in its metadata.
