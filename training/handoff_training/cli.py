@@ -1,4 +1,6 @@
-"""`handoff train` / `handoff export` (registered by handoff_tools.cli)."""
+"""`handoff train` / `handoff export` (found by handoff_tools.cli through the `handoff.commands`
+entry point). The commands import their trainers when they run: `handoff` builds this parser for
+every subcommand, and torch / mjlab take seconds to import."""
 from __future__ import annotations
 
 import argparse
@@ -7,8 +9,8 @@ import os
 import sys
 from dataclasses import replace
 
-from handoff_training.ablations import ABLATIONS
-from handoff_training.checkpoints import CheckpointError, find_checkpoint
+from handoff_training.ablations import ABLATIONS, describe, train_cfg
+from handoff_training.rl.config import CPU_DEMO, CPU_DEMO_PPO, SMOKE, SMOKE_PPO, TrainCfg
 
 TASKS = ("student", "teacher-wbc", "teacher-loco", "teacher-recovery", *ABLATIONS)
 
@@ -82,7 +84,6 @@ def cmd_train(args: argparse.Namespace) -> int:
     os.environ.setdefault("WANDB_MODE", "disabled")
     if args.gpus > 1 and int(os.environ.get("WORLD_SIZE", "1")) <= 1:
         return _relaunch_data_parallel(args)
-    from handoff_training.rl.config import TrainCfg
     from handoff_training.rl.teacher_runner import TEACHER_TASKS
     from handoff_training.rl.student import make_student_trainer
 
@@ -105,7 +106,6 @@ def cmd_train(args: argparse.Namespace) -> int:
         print(json.dumps(summary))
         return 0
     if args.task in ABLATIONS:     # a Table 1a row: the student with that row's distillation / env
-        from handoff_training.ablations import describe, train_cfg
         print(json.dumps(describe(args.task)), flush=True)
         cfg = train_cfg(args.task)
     elif args.task != "student":
@@ -114,6 +114,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     else:
         cfg = TrainCfg(task=args.task, distill=args.distill, stability=args.stability)
     cfg, device = _apply_run_options(cfg, args)
+    from handoff_training.checkpoints import find_checkpoint
     teachers = {k: str(find_checkpoint(v)) for k, v in (t.split("=", 1) for t in args.teacher)}
     trainer = make_student_trainer(cfg, args.out, device=device, resume=args.resume, teacher_checkpoints=teachers)
     try:
@@ -130,8 +131,6 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def _apply_run_options(cfg, args: argparse.Namespace):
     """The command-line run options every task shares: presets, sizes, device."""
-    from handoff_training.rl.config import CPU_DEMO, CPU_DEMO_PPO, SMOKE, SMOKE_PPO
-
     if args.smoke:
         cfg = replace(cfg, **SMOKE, ppo=replace(cfg.ppo, **SMOKE_PPO))
     if getattr(args, "cpu_demo", False):
@@ -164,7 +163,6 @@ def _select_device(args: argparse.Namespace) -> str:
 
 
 def _train_wbc(args: argparse.Namespace) -> int:
-    from handoff_training.rl.config import TrainCfg
     from handoff_training.rl.wbc import make_wbc_trainer
 
     cfg = TrainCfg(task="teacher-wbc", stability=args.stability)
@@ -183,6 +181,7 @@ def _train_wbc(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
+    from handoff_training.checkpoints import CheckpointError, find_checkpoint
     from handoff_training.export import ExportError, export_checkpoint
     from handoff_training.teachers.checkpoint_teacher import export_teacher, is_teacher_checkpoint
 

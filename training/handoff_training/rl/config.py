@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 
 @dataclass(frozen=True)
@@ -11,7 +12,7 @@ class PpoCfg:
     num_learning_epochs: int = 5
     num_mini_batches: int = 4
     learning_rate: float = 1e-3
-    schedule: str = "adaptive"
+    schedule: Literal["adaptive", "fixed"] = "adaptive"
     desired_kl: float = 0.01
     clip_param: float = 0.2
     use_clipped_value_loss: bool = True
@@ -24,8 +25,9 @@ class PpoCfg:
 
 @dataclass(frozen=True)
 class TrainCfg:
-    task: str = "student"
-    distill: str = "walker"            # walker | walker-whole-body | handoff (3 teachers) | loco-recovery
+    task: Literal["student", "teacher-wbc"] = "student"
+    # walker | walker-whole-body | handoff (3 teachers) | loco-recovery | ablation (a Table 1a row)
+    distill: Literal["walker", "walker-whole-body", "handoff", "loco-recovery", "ablation"] = "walker"
     max_iterations: int = 30_000
     save_interval: int = 50
     seed: int = 42

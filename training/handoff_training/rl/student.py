@@ -28,7 +28,8 @@ from handoff_training.tasks.student.observations import proprio
 from handoff_training.tasks.student.rewards import finalize_rewards
 from handoff_training.teachers.checkpoint_teacher import CheckpointTeacher
 from handoff_training.teachers.onnx_teacher import OnnxTeacher, OnnxTeacherCfg
-from handoff_training.teachers.wbc_teacher import WbcTeacher, checkpoint_motion_task, env_reference_fn, is_wbc_checkpoint
+from handoff_training.teachers.wbc_teacher import (WbcTeacher, checkpoint_motion_task, env_reference_fn,
+                                                  is_wbc_checkpoint)
 
 
 def distillation_cfg_for(cfg: TrainCfg):

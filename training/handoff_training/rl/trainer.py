@@ -1,4 +1,5 @@
-"""PPO + context-gated KL distillation for the student on an mjlab env.
+"""PPO + context-gated KL distillation on an mjlab env: the student's loop, and with no teachers
+the WBC teacher's plain PPO.
 
 rsl-rl's PPO stores no teacher outputs or routing context, so this loop keeps rsl-rl's
 algorithm (clipped surrogate, clipped value loss, entropy, adaptive-KL learning rate,

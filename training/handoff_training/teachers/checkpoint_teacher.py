@@ -38,8 +38,8 @@ def load_teacher_actor(path: str | Path, device="cpu"):
 
 def is_teacher_checkpoint(path: str | Path) -> bool:
     try:
-        data = torch.load(str(path), map_location="cpu", weights_only=False)
-    except Exception:
+        data = checkpoints.load(path)
+    except Exception:   # noqa: BLE001 - not a torch file: not ours
         return False
     return isinstance(data, dict) and "handoff_teacher" in (data.get("infos") or {})
 

@@ -28,8 +28,8 @@ def recovery_frame_from_proprio(p: dict[str, torch.Tensor], twist: torch.Tensor)
 
 def amp_bodies(env) -> tuple[torch.Tensor, int]:
     """The 13 AMP bodies' indices and the anchor body's."""
-    return cached(env, "amp_bodies", lambda: (body_ids(env, AMP_BODY_NAMES),
-                                              env.scene["robot"].find_bodies((ANCHOR_BODY,), preserve_order=True)[0][0]))
+    anchor = lambda: env.scene["robot"].find_bodies((ANCHOR_BODY,), preserve_order=True)[0][0]
+    return cached(env, "amp_bodies", lambda: (body_ids(env, AMP_BODY_NAMES), anchor()))
 
 
 def critic_bodies(env) -> torch.Tensor:

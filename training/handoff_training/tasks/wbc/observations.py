@@ -43,4 +43,5 @@ def wbc_critic_extras(env, dr_cfg: DomainRandCfg = DomainRandCfg(), command_name
     robot = env.scene["robot"]
     ref = motion_reference(env, command_name)
     root_pose = torch.cat([ref.root_pos_w - env.scene.env_origins, ref.root_quat_w], -1)
-    return torch.cat([robot.data.root_link_lin_vel_b, root_pose, ref_key_body_pos_b(env, command_name), dr_params(env, dr_cfg)], -1)
+    return torch.cat([robot.data.root_link_lin_vel_b, root_pose, ref_key_body_pos_b(env, command_name),
+                      dr_params(env, dr_cfg)], -1)

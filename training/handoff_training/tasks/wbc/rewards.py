@@ -43,7 +43,8 @@ def tracking_joint_vel(env, cfg: WbcTaskCfg = WbcTaskCfg(), command_name: str = 
 
 
 def tracking_root_translation_z(env, command_name: str = "motion"):
-    return torch.exp(-5.0 * (motion_reference(env, command_name).root_pos_w[:, 2] - env.scene["robot"].data.root_link_pos_w[:, 2]).square())
+    ref_z = motion_reference(env, command_name).root_pos_w[:, 2]
+    return torch.exp(-5.0 * (ref_z - env.scene["robot"].data.root_link_pos_w[:, 2]).square())
 
 
 def tracking_root_rotation(env, command_name: str = "motion"):

@@ -9,4 +9,5 @@ def motion_end(env, command_name: str = "motion"):
 
 
 def root_height_error(env, limit: float = 0.25, command_name: str = "motion"):
-    return (motion_reference(env, command_name).root_pos_w[:, 2] - env.scene["robot"].data.root_link_pos_w[:, 2]).abs() > limit
+    ref_z = motion_reference(env, command_name).root_pos_w[:, 2]
+    return (ref_z - env.scene["robot"].data.root_link_pos_w[:, 2]).abs() > limit
