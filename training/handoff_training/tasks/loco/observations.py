@@ -8,13 +8,13 @@ from handoff_training.tasks.loco.commands import LocoCommand
 from handoff_training.tasks.loco.config import BODY_DOF
 
 
-def loco_frame(env, biased: bool = True) -> torch.Tensor:
+def loco_frame(env, biased: bool = True, command_name: str = "twist") -> torch.Tensor:
     """Joint positions as the encoders read them (mjlab's position action subtracts the DR bias
     from the targets, and distillation feeds the student env's biased readings); `biased=False`:
     the true positions, for the critic (the bias is in its dr_params)."""
     robot = env.scene["robot"]
     ids = contract_joint_ids(env)
-    cmd: LocoCommand = env.command_manager.get_term("twist")
+    cmd: LocoCommand = env.command_manager.get_term(command_name)
     q = robot.data.joint_pos_biased if biased else robot.data.joint_pos
     return torch.cat([robot.data.projected_gravity_b, env.scene["robot/imu_ang_vel"].data, cmd.command,
                       q[:, ids] - robot.data.default_joint_pos[:, ids],

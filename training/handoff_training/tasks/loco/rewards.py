@@ -10,8 +10,8 @@ from handoff_training.tasks.loco.commands import LocoCommand
 from handoff_training.tasks.loco.config import BODY_DOF, FEET, KNEES
 
 
-def _vel_norm(env) -> torch.Tensor:
-    return torch.linalg.vector_norm(env.command_manager.get_command("twist"), dim=-1)
+def _vel_norm(env, command_name: str) -> torch.Tensor:
+    return torch.linalg.vector_norm(env.command_manager.get_command(command_name), dim=-1)
 
 
 def _body_dev(env) -> torch.Tensor:
@@ -20,14 +20,14 @@ def _body_dev(env) -> torch.Tensor:
     return robot.data.joint_pos[:, ids] - robot.data.default_joint_pos[:, ids]
 
 
-def pose_penalty(env, std_standing: float = 0.1, std_walking: float = 0.3) -> torch.Tensor:
+def pose_penalty(env, std_standing: float = 0.1, std_walking: float = 0.3, command_name: str = "twist") -> torch.Tensor:
     """Body-joint deviation from default, mean((dq / sigma)^2), sigma by gait (standing vs walking)."""
-    std = torch.where(_vel_norm(env) < 0.1, std_standing, std_walking).unsqueeze(-1)
+    std = torch.where(_vel_norm(env, command_name) < 0.1, std_standing, std_walking).unsqueeze(-1)
     return (_body_dev(env) / std).square().mean(-1)
 
 
-def stand_pose(env) -> torch.Tensor:
-    return _body_dev(env).abs().sum(-1) * (_vel_norm(env) < 0.1).float()
+def stand_pose(env, command_name: str = "twist") -> torch.Tensor:
+    return _body_dev(env).abs().sum(-1) * (_vel_norm(env, command_name) < 0.1).float()
 
 
 def _contact(env) -> torch.Tensor:
@@ -42,9 +42,9 @@ def flat_foot(env) -> torch.Tensor:
     return (g_b[..., :2].square().sum(-1) * _contact(env).float()).sum(-1)
 
 
-def gait_phase_contact(env, stance_ratio: float = 0.6) -> torch.Tensor:
+def gait_phase_contact(env, stance_ratio: float = 0.6, command_name: str = "twist") -> torch.Tensor:
     """Fraction of feet whose contact matches the gait phase's expected stance."""
-    cmd: LocoCommand = env.command_manager.get_term("twist")
+    cmd: LocoCommand = env.command_manager.get_term(command_name)
     return (cmd.stance(stance_ratio) == _contact(env)).float().mean(-1)
 
 

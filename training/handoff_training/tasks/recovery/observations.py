@@ -7,7 +7,7 @@ from handoff_training.amp.features import AMP_BODY_NAMES, ANCHOR_BODY, NUM_BODIE
 from handoff_training.tasks.common.indices import body_ids, cached, contract_joint_ids
 
 
-def recovery_frame(env, biased: bool = True) -> torch.Tensor:
+def recovery_frame(env, biased: bool = True, command_name: str = "twist") -> torch.Tensor:
     """Joint positions as the encoders read them (the position action subtracts the DR bias from
     the targets; distillation feeds the student env's biased readings); `biased=False`: true
     positions, for the critic."""
@@ -15,7 +15,7 @@ def recovery_frame(env, biased: bool = True) -> torch.Tensor:
     ids = contract_joint_ids(env)
     q = robot.data.joint_pos_biased if biased else robot.data.joint_pos
     return torch.cat([env.scene["robot/imu_ang_vel"].data, robot.data.projected_gravity_b,
-                      env.command_manager.get_command("twist"),
+                      env.command_manager.get_command(command_name),
                       q[:, ids] - robot.data.default_joint_pos[:, ids],
                       robot.data.joint_vel[:, ids], env.action_manager.action], -1)
 

@@ -21,17 +21,17 @@ def _anchor(env):
     return robot.data.body_link_quat_w[:, a], robot.data.body_link_lin_vel_w[:, a], robot.data.body_link_ang_vel_w[:, a]
 
 
-def track_anchor_linear_velocity(env, std: float = 1.0) -> torch.Tensor:
+def track_anchor_linear_velocity(env, std: float = 1.0, command_name: str = "twist") -> torch.Tensor:
     """exp(-||v_anchor,xy - v_cmd||^2 / std^2), anchor velocity in its yaw frame."""
     q, v, _ = _anchor(env)
     v_yaw = quat_apply_inverse(yaw_quat(q), v)[:, :2]
-    cmd = env.command_manager.get_command("twist")[:, :2]
+    cmd = env.command_manager.get_command(command_name)[:, :2]
     return torch.exp(-(v_yaw - cmd).square().sum(-1) / std**2) * _active(env)
 
 
-def track_anchor_angular_velocity(env, std: float = 3.14) -> torch.Tensor:
+def track_anchor_angular_velocity(env, std: float = 3.14, command_name: str = "twist") -> torch.Tensor:
     _, _, w = _anchor(env)
-    cmd = env.command_manager.get_command("twist")[:, 2]
+    cmd = env.command_manager.get_command(command_name)[:, 2]
     return torch.exp(-(w[:, 2] - cmd).square() / std**2) * _active(env)
 
 
