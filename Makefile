@@ -24,7 +24,7 @@ test: setup
 test-cpp:
 	@cd $(BUILD) && ctest --output-on-failure -j2
 	@if [ -f $(FUZZ_BUILD)/CTestTestfile.cmake ]; then \
-	  cmake --build $(FUZZ_BUILD) -j2 >/dev/null && cd $(FUZZ_BUILD) && ctest --output-on-failure -j2; fi
+	  cmake --build $(FUZZ_BUILD) -j2 -- --quiet && cd $(FUZZ_BUILD) && ctest --output-on-failure -j2; fi
 
 test-python:
 	@$(PY) -m pytest -q tests/python
@@ -36,7 +36,7 @@ bench: setup
 # loaders (build/fuzz-config) and the network decoders (scripts/fuzz).
 fuzz: setup
 	@[ -f $(FUZZ_BUILD)/CTestTestfile.cmake ] || { echo "make fuzz: no $(FUZZ_BUILD) (clang with libFuzzer missing?)" >&2; exit 2; }
-	@cmake --build $(FUZZ_BUILD) -j2 >/dev/null
+	@cmake --build $(FUZZ_BUILD) -j2 -- --quiet
 	@cd $(FUZZ_BUILD) && HANDOFF_FUZZ_SECONDS=$(FUZZ_SECONDS) ctest --output-on-failure -j2 -V \
 	  --timeout $$(( $(FUZZ_SECONDS) + 300 ))
 	@scripts/fuzz $(FUZZ_SECONDS) $(BUILD)
