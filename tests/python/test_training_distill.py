@@ -184,3 +184,17 @@ def test_limp_samples_supervise_nothing():
     want = logs["coef_body"] * 2.0 + cfg.load_balance_coef * logs["load_balance"] + \
         cfg.routing_coef * logs["recovery_routing"]
     assert total.item() == pytest.approx(want, rel=1e-6)
+
+
+def test_the_kl_schedule_spans_the_run_unless_given():
+    """By default the coefficients reach their end values at the run's last update; an explicit
+    length (the paper's 60,000 read literally) is kept."""
+    from handoff_training.rl.config import TrainCfg
+    from handoff_training.rl.student import distillation_cfg_for, kl_anneal_updates
+
+    run = TrainCfg(distill="handoff", max_iterations=30_000)
+    assert kl_anneal_updates(run) == 30_000
+    body = {t.name: t.coef for t in distillation_cfg_for(run).terms}["body"]
+    assert body.num_updates == 30_000 and body(30_000) == pytest.approx(0.2)
+    literal = TrainCfg(distill="handoff", max_iterations=30_000, kl_anneal_updates=60_000)
+    assert {t.name: t.coef for t in distillation_cfg_for(literal).terms}["body"](30_000) == pytest.approx(0.3)

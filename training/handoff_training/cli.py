@@ -10,6 +10,7 @@ import sys
 from dataclasses import replace
 
 from handoff_training.ablations import ABLATIONS, describe, train_cfg
+from handoff_training.errors import TrainingError
 from handoff_training.rl.config import CPU_DEMO, CPU_DEMO_PPO, SMOKE, SMOKE_PPO, TrainCfg
 
 TASKS = ("student", "teacher-wbc", "teacher-loco", "teacher-recovery", *ABLATIONS)
@@ -37,6 +38,9 @@ def add_parsers(sub) -> None:
     train.add_argument("--pure-distill", dest="pure_distill", action="store_true",
                        help="student: no PPO surrogate/entropy, only the distillation terms (DAgger: the "
                             "student acts, the teachers label); TrainCfg.policy_gradient_coef = 0")
+    train.add_argument("--kl-anneal-updates", dest="kl_anneal_updates", type=int, default=None, metavar="N",
+                       help="student: cosine-anneal the KL coefficients over N updates (default: the run's "
+                            "--iterations, so they reach their end values; 60000 = the paper read literally)")
     train.add_argument("--learning-rate", dest="learning_rate", type=float, default=None,
                        help="fixed learning rate (no adaptive-KL schedule)")
     train.add_argument("--device", default=None, help="cpu or cuda:0 (default: cuda if available)")
@@ -95,6 +99,11 @@ def cmd_train(args: argparse.Namespace) -> int:
         print(f"error: --learning-rate applies to student, teacher-wbc and the ablation rows; {args.task} trains "
               "with rsl-rl's runner config", file=sys.stderr)
         return 2
+    if getattr(args, "kl_anneal_updates", None) is not None and (args.task in TEACHER_TASKS or
+                                                                  args.task == "teacher-wbc"):
+        print(f"error: --kl-anneal-updates schedules the student's distillation KL; {args.task} has none",
+              file=sys.stderr)
+        return 2
     if args.task == "teacher-wbc":   # PPO on the WBC motion-tracking task (tasks/wbc/)
         return _train_wbc(args)
     if args.task in TEACHER_TASKS:   # rsl-rl runner (+ AMP for teacher-recovery)
@@ -143,6 +152,11 @@ def _apply_run_options(cfg, args: argparse.Namespace):
         cfg = replace(cfg, policy_gradient_coef=0.0)
     if args.iterations:
         cfg = replace(cfg, max_iterations=args.iterations)
+    if getattr(args, "kl_anneal_updates", None) is not None:
+        if args.kl_anneal_updates <= 0:
+            raise TrainingError(f"--kl-anneal-updates: expected a positive number of updates, got "
+                                f"{args.kl_anneal_updates}")
+        cfg = replace(cfg, kl_anneal_updates=args.kl_anneal_updates)
     if args.save_interval:
         cfg = replace(cfg, save_interval=args.save_interval)
     if getattr(args, "no_dr", False):

@@ -32,7 +32,12 @@ class TrainCfg:
     save_interval: int = 50
     seed: int = 42
     teacher_std: float = 0.5
-    kl_anneal_updates: int = 60_000
+    # Updates over which the KL coefficients are cosine-annealed; None = the run's own
+    # max_iterations, so a run ends at the end values. The paper anneals "over the first 60,000
+    # update steps" with a 30,000-update student: read as updates, its coefficients would stop
+    # at their midpoints; read as optimizer steps (20 per update) they end by update 3,000.
+    # `--kl-anneal-updates 60000` gives the literal reading.
+    kl_anneal_updates: int | None = None
     ablation: str | None = None        # a Table 1a row (handoff_training.ablations); distill = "ablation"
     stability: bool = False            # B.5 stability stack on this policy's rewards
     wbc_teacher: str | None = None     # teacher-wbc checkpoint (model_N.pt) for distillation

@@ -34,11 +34,17 @@ from handoff_training.teachers.wbc_teacher import (WbcTeacher, checkpoint_motion
 
 def distillation_cfg_for(cfg: TrainCfg):
     """The distillation (teachers, KL terms, context channels) a run config asks for."""
+    updates = kl_anneal_updates(cfg)
     if cfg.ablation:
-        return ablation_distillation_cfg(ablations.resolve(cfg.ablation), cfg.kl_anneal_updates)
+        return ablation_distillation_cfg(ablations.resolve(cfg.ablation), updates)
     return {"walker": walker_distillation_cfg, "walker-whole-body": walker_whole_body_distillation_cfg,
             "handoff": handoff_distillation_cfg,
-            "loco-recovery": loco_recovery_distillation_cfg}[cfg.distill](cfg.kl_anneal_updates)
+            "loco-recovery": loco_recovery_distillation_cfg}[cfg.distill](updates)
+
+
+def kl_anneal_updates(cfg: TrainCfg) -> int:
+    """The KL schedule's length: the configured one, else the run's own number of updates."""
+    return int(cfg.kl_anneal_updates) if cfg.kl_anneal_updates else int(cfg.max_iterations)
 
 
 def apply_ablation(env_cfg, ab: AblationCfg):
