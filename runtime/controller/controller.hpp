@@ -116,7 +116,8 @@ struct TickTelemetry {
   CopFilterResult cop;                 // the CoP filter's last policy-tick verdict
   bool composite = false;              // a composite contract: `wbc` is filled on policy ticks
   WbcStatus wbc;
-  // Stage times in µs. obs/policy (Session::Run)/action/wbc/cop: the last policy tick's;
+  // Stage times in µs. obs/policy (Session::Run)/action/wbc/cop: the last policy tick's
+  // (action includes copying the observation and raw action into this telemetry);
   // monitor (fault monitor + remote) and tracker (targets in, command out): this tick's.
   double obs_us = 0.0, policy_us = 0.0, tick_us = 0.0;
   double wbc_us = 0.0;                 // the composite's IK (and stance) on the last policy tick
