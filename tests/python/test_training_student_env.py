@@ -527,3 +527,22 @@ def test_trainer_no_dr_switch_and_resume_guard(tmp_path):
     from handoff_training.errors import TrainingError
     with pytest.raises(TrainingError, match="117-D.*216-D"):
         make_student_trainer(cfg, tmp_path / "run", resume=True)
+
+
+def test_a_missing_trained_teacher_is_an_error_not_the_walker():
+    """The public walker stands in for the locomotion teacher only in the walker distillations
+    or when named (`--teacher loco=holosoma-g1-walk`); else a missing checkpoint is refused."""
+    from handoff_training.distill.loss import loco_recovery_distillation_cfg, walker_distillation_cfg
+    from handoff_training.errors import TrainingError
+    from handoff_training.rl.config import TrainCfg
+    from handoff_training.rl.student import WALKER_TEACHER, student_teachers
+    from handoff_training.teachers.onnx_teacher import OnnxTeacher
+
+    env = _env(StudentTaskCfg(motion_reference=False))
+    walker_run = student_teachers(TrainCfg(distill="walker"), walker_distillation_cfg(), env, "cpu", None, {})
+    assert isinstance(walker_run["loco"], OnnxTeacher)
+    with pytest.raises(TrainingError, match=r"teacher 'loco' has no checkpoint.*--teacher loco=holosoma-g1-walk"):
+        student_teachers(TrainCfg(distill="loco-recovery"), loco_recovery_distillation_cfg(), env, "cpu", None, {})
+    named = {"loco": WALKER_TEACHER}
+    with pytest.raises(TrainingError, match="teacher 'amp' has no checkpoint"):   # loco is fine now; amp is not
+        student_teachers(TrainCfg(distill="loco-recovery"), loco_recovery_distillation_cfg(), env, "cpu", None, named)

@@ -124,7 +124,13 @@ def cmd_train(args: argparse.Namespace) -> int:
         cfg = TrainCfg(task=args.task, distill=args.distill, stability=args.stability)
     cfg, device = _apply_run_options(cfg, args)
     from handoff_training.checkpoints import find_checkpoint
-    teachers = {k: str(find_checkpoint(v)) for k, v in (t.split("=", 1) for t in args.teacher)}
+    from handoff_training.rl.student import WALKER_TEACHER
+    teachers = {}
+    for item in args.teacher:
+        name, sep, where = item.partition("=")
+        if not sep or not name or not where:
+            raise TrainingError(f"--teacher {item!r}: expected NAME=RUN_OR_CHECKPOINT (e.g. loco=runs/teacher-loco)")
+        teachers[name] = where if where == WALKER_TEACHER else str(find_checkpoint(where))
     trainer = make_student_trainer(cfg, args.out, device=device, resume=args.resume, teacher_checkpoints=teachers)
     try:
         summary = trainer.learn()

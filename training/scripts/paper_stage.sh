@@ -33,8 +33,13 @@ if [ "$STAGE" = student ]; then
   for t in teacher-wbc teacher-loco teacher-recovery; do
     [ -d "$OUT/$t" ] || { echo "student stage needs $OUT/$t: run the $t stage first" >&2; exit 2; }
   done
-  ARGS+=(--distill handoff --teacher "wbc=$OUT/teacher-wbc" --teacher "loco=$OUT/teacher-loco"
-         --teacher "amp=$OUT/teacher-recovery")
+  ARGS+=(--distill handoff)
+fi
+if [ "$STAGE" = student ] || [[ "$STAGE" == ablation:* ]]; then
+  # Every trained teacher there is; a row uses the ones it names and refuses a missing one.
+  for pair in wbc:teacher-wbc loco:teacher-loco amp:teacher-recovery; do
+    [ -d "$OUT/${pair#*:}" ] && ARGS+=(--teacher "${pair%%:*}=$OUT/${pair#*:}")
+  done
 fi
 # shellcheck disable=SC2206
 ARGS+=(${EXTRA:-})

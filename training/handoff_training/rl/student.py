@@ -112,17 +112,28 @@ def student_teachers(cfg: TrainCfg, dcfg, env, device: str, wbc_ckpt: str | None
     scale, offset = _action_units(env)
     teachers = {}
     for tc in dcfg.teachers:
+        given = teacher_checkpoints.get(tc.name)
+        # The public walker is the locomotion teacher of the walker distillations; elsewhere only
+        # when asked for by name, so a missing trained teacher is an error, not a substitution.
+        walker = tc.name == "loco" and (given == WALKER_TEACHER or (given is None and cfg.distill in WALKER_DISTILLS))
         if tc.name == "wbc" and wbc_ckpt and is_wbc_checkpoint(wbc_ckpt):   # handoff train teacher-wbc
             # its reference terms: the clip frame the student env plays for it (term `motion`)
             teachers["wbc"] = WbcTeacher(wbc_ckpt, env.num_envs, device, reference_fn=env_reference_fn(env, "motion"))
-        elif tc.name in teacher_checkpoints:   # a trained teacher (handoff train teacher-*)
-            teachers[tc.name] = CheckpointTeacher(teacher_checkpoints[tc.name], env, device)
-        elif tc.name == "loco":
+        elif walker:
             teachers["loco"] = OnnxTeacher(OnnxTeacherCfg(std=cfg.teacher_std, action_slice=tc.action_slice),
                                            env.num_envs, scale.cpu(), offset.cpu(), JOINT_NAMES, device)
+        elif given:   # a trained teacher (handoff train teacher-*)
+            teachers[tc.name] = CheckpointTeacher(given, env, device)
         else:
-            raise TrainingError(f"teacher '{tc.name}' has no checkpoint yet: train it first")
+            hint = f" (or --teacher loco={WALKER_TEACHER} for the public walker)" if tc.name == "loco" else ""
+            raise TrainingError(f"teacher '{tc.name}' has no checkpoint: train it (handoff train teacher-...) and "
+                                f"pass --teacher {tc.name}=RUN_DIR{hint}")
     return teachers
+
+
+# The ONNX walker OnnxTeacher runs, and the distillations that use it as their locomotion teacher.
+WALKER_TEACHER = "holosoma-g1-walk"
+WALKER_DISTILLS = ("walker", "walker-whole-body")
 
 
 def make_student_trainer(cfg: TrainCfg, out, device: str = "cpu", resume: bool = False,
