@@ -120,3 +120,21 @@ def test_teacher_envs_observation_sizes_with_dr():
                             device="cpu")
     obs, _ = rec.reset()
     assert obs["actor"].shape == (4, 384) and obs["critic"].shape == (4, 384 + 3 + 39 + 78 + 1 + 99)
+
+
+def test_stability_stack_reaches_the_locomotion_teacher_and_is_refused_for_recovery(tmp_path):
+    """B.5 retrains the WBC, locomotion and student policies with the stability stack; the
+    locomotion teacher's rewards gain its terms, the recovery teacher refuses the option."""
+    import pytest as _pytest
+
+    from handoff_training.errors import TrainingError
+    from handoff_training.rewards.stability import StabilityCfg, add_stability_rewards, stability_reward_terms
+    from handoff_training.rl.teacher_runner import TEACHER_TASKS, train_teacher
+
+    cfg = TEACHER_TASKS["teacher-loco"].env_cfg(2, True, domain_rand=False)
+    before = set(cfg.rewards)
+    add_stability_rewards(cfg, StabilityCfg(enabled=True))
+    added = set(cfg.rewards) - before
+    assert added == set(stability_reward_terms(StabilityCfg(enabled=True))) and added
+    with _pytest.raises(TrainingError, match="--stability: B.5 adds the stack"):
+        train_teacher("teacher-recovery", tmp_path, smoke=True, stability=True)

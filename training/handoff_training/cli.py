@@ -47,7 +47,7 @@ def add_parsers(sub) -> None:
     train.add_argument("--gpus", type=int, default=1,
                        help="data-parallel processes, one per GPU (relaunches under torch.distributed.run; "
                             "--num-envs is per process)")
-    train.add_argument("--stability", action="store_true", help="add the B.5 stability reward stack (student, teacher-wbc)")
+    train.add_argument("--stability", action="store_true", help="add the B.5 stability reward stack (student, teacher-wbc, teacher-loco)")
     train.add_argument("--no-dr", dest="no_dr", action="store_true",
                        help="no domain randomisation (every task: student incl. ablation rows, teacher-wbc, "
                             "teacher-loco, teacher-recovery); the critic keeps its dr_params block at nominal "
@@ -111,7 +111,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         device = _select_device(args)
         summary = train_teacher(args.task, args.out, smoke=args.smoke, num_envs=args.num_envs,
                                 iterations=args.iterations, save_interval=args.save_interval, device=device,
-                                resume=args.resume, domain_rand=not args.no_dr)
+                                resume=args.resume, domain_rand=not args.no_dr, stability=args.stability)
         print(json.dumps(summary))
         return 0
     if args.task in ABLATIONS:     # a Table 1a row: the student with that row's distillation / env

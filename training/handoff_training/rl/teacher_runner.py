@@ -23,6 +23,7 @@ from handoff_training import checkpoints
 from handoff_training.amp.discriminator import AmpCfg
 from handoff_training.contract import JOINT_NAMES
 from handoff_training.errors import TrainingError
+from handoff_training.rewards.stability import StabilityCfg, add_stability_rewards
 from handoff_training.rl.config import PpoCfg
 from handoff_training.tasks.loco.config import FRAME_DIM as LOCO_FRAME_DIM
 from handoff_training.tasks.loco.config import LocoTaskCfg
@@ -142,15 +143,24 @@ def _check_teacher_critic(ckpt: Path, runner) -> None:
     checkpoints.check_critic_shape(saved, own, ckpt, obs_key=None)
 
 
+# The rsl-rl teacher tasks that B.5 retrains with the stability stack.
+STABILITY_TASKS = ("teacher-loco",)
+
+
 def train_teacher(task_name: str, out: str | Path, smoke: bool = False, num_envs: int | None = None,
                   iterations: int | None = None, save_interval: int | None = None, device: str = "cpu",
-                  resume: bool = False, seed: int = 42, domain_rand: bool = True) -> dict:
-    """`domain_rand` False (`--no-dr`): no C.5 randomisation; the critic keeps its dr_params block."""
+                  resume: bool = False, seed: int = 42, domain_rand: bool = True, stability: bool = False) -> dict:
+    """`domain_rand` False (`--no-dr`): no C.5 randomisation; the critic keeps its dr_params block.
+    `stability` (`--stability`): the B.5 stack on the locomotion teacher's rewards (B.5 retrains
+    WBC, locomotion and student with it; the recovery teacher keeps its own)."""
     os.environ.setdefault("WANDB_MODE", "disabled")
     from mjlab.envs import ManagerBasedRlEnv
     from mjlab.rl import RslRlVecEnvWrapper
 
     task = TEACHER_TASKS[task_name]
+    if stability and task_name not in STABILITY_TASKS:
+        raise TrainingError(f"--stability: B.5 adds the stack to the WBC, locomotion and student policies, "
+                            f"not to {task_name}")
     ppo, iters, save_every = PpoCfg(), task.max_iterations, 50
     if smoke:
         s = SMOKE_TEACHER
@@ -170,6 +180,8 @@ def train_teacher(task_name: str, out: str | Path, smoke: bool = False, num_envs
     seed += int(os.environ.get("RANK", "0"))      # multi-GPU ranks (rsl-rl's): their own episodes
     torch.manual_seed(seed)
     env_cfg = task.env_cfg(ppo.num_envs, smoke, domain_rand=domain_rand)
+    if stability:
+        add_stability_rewards(env_cfg, StabilityCfg(enabled=True))
     env_cfg.seed = seed
     env = RslRlVecEnvWrapper(ManagerBasedRlEnv(cfg=env_cfg, device=device))
     cfg = runner_cfg(task, ppo, iters, save_every, seed)
@@ -183,6 +195,7 @@ def train_teacher(task_name: str, out: str | Path, smoke: bool = False, num_envs
     wall = time.perf_counter() - t0
     steps = iters * ppo.num_steps_per_env * env.num_envs
     summary = {"task": task_name, "iterations": iters, "num_envs": env.num_envs, "domain_rand": bool(domain_rand),
+               "stability": bool(stability),
                "env_steps_per_s_incl_learning": steps / wall, "wall_s": wall,
                "checkpoint": str(checkpoints.run_checkpoints(out)[-1])}
     amp = getattr(env.unwrapped, "amp", None)
