@@ -145,6 +145,9 @@ class SimOptions:
     transport: str = "lcm"
     scene_xml: str | None = None          # a prepared scene (a task's); None builds the G1 scene
     progress: bool = True                 # the once-per-second status line
+    view: bool = False                    # serve a live browser view (sim/view.py)
+    view_port: int = 8080
+    view_fd: int | None = None            # the viewer's pipe, written by the session
 
 
 @dataclass
@@ -179,6 +182,10 @@ def add_sim_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--transport", choices=TRANSPORTS, default="lcm",
                         help="robot link between bridge and runtime: lcm (default) or dds (unitree_hg rt/lowcmd, "
                              f"rt/lowstate on loopback; default config {DDS_RUNTIME_CONFIG.relative_to(REPO_ROOT)})")
+    parser.add_argument("--view", action="store_true",
+                        help="serve a live browser view of the run (viser) on 127.0.0.1; it keeps serving the "
+                             "last frame after the run until Ctrl-C")
+    parser.add_argument("--view-port", type=int, default=8080, help="the --view port on 127.0.0.1 (default 8080)")
     add_netns_argument(parser)
     parser.add_argument("--runtime-config", default=str(DEFAULT_RUNTIME_CONFIG), help=argparse.SUPPRESS)
 
@@ -202,7 +209,14 @@ def options_from_args(args: argparse.Namespace) -> SimOptions:
                       schedule_path=args.schedule, keyboard=args.keyboard, lockstep=args.lockstep,
                       report_path=args.report, log_path=args.log, render_dir=args.render,
                       physics_hz=args.physics_hz, netns=args.netns, runtime_config=args.runtime_config,
-                      transport=getattr(args, "transport", "lcm"))
+                      transport=getattr(args, "transport", "lcm"), view=getattr(args, "view", False),
+                      view_port=getattr(args, "view_port", 8080),
+                      view_fd=_inherited_view_fd() if args.netns == "inside" else None)
+
+
+def _inherited_view_fd() -> int | None:
+    from handoff_tools.sim.view import view_fd_from_env
+    return view_fd_from_env()
 
 
 def prepare(options: SimOptions) -> PreparedSim:
@@ -327,13 +341,22 @@ def _env_with_package_path() -> dict[str, str]:
     return env
 
 
-def run_in_private_netns(argv: list[str]) -> int:
+def run_in_private_netns(argv: list[str], view_fd: int | None = None) -> int:
     """Re-run this command inside a private namespace; a signal to this process is passed on
-    (the inner session stops its children), and the inner one dies with this one."""
+    (the inner session stops its children), and the inner one dies with this one. `view_fd`:
+    the viewer pipe's write end, handed to the inner session and closed here."""
     if shutil.which("unshare") is None:
         raise SimError("`unshare` is not available; install util-linux or run with --netns host")
-    child = subprocess.Popen(netns_reexec_command(argv), env=_env_with_package_path(),
-                             preexec_fn=functools.partial(die_with_parent, os.getpid()))
+    env = _env_with_package_path()
+    if view_fd is not None:
+        from handoff_tools.sim.view import VIEW_FD_ENV
+        env[VIEW_FD_ENV] = str(view_fd)
+    try:
+        child = subprocess.Popen(netns_reexec_command(argv), env=env, pass_fds=(view_fd,) if view_fd is not None else (),
+                                 preexec_fn=functools.partial(die_with_parent, os.getpid()))
+    finally:
+        if view_fd is not None:
+            os.close(view_fd)    # only the writer holds it now: its exit is the viewer's end of input
 
     def forward(signum, frame):
         if child.poll() is None:
@@ -403,6 +426,7 @@ class SimSession:
         self.command_seq = 0
         self.operator_seq = 0
         self.stand_up_s = float((self.p.runtime_config.get("controller") or {}).get("stand_up_duration_s", 2.0))
+        self.view = None                  # the live viewer's frame publisher (--view)
 
     # -- processes
     def _spawn(self, name: str, argv: list[str]) -> Child:
@@ -498,6 +522,8 @@ class SimSession:
         msg.values = [float(v) for v in values]
         self.command_seq += 1
         self.lc.publish(self.p.topics.command, msg.encode())
+        if self.view is not None:
+            self.view.on_command(self, values)
 
     def _publish_operator(self, request: str, utime: int, args=()) -> None:
         msg = self.types.operator_t()
@@ -537,6 +563,9 @@ class SimSession:
         self.lc.subscribe(topics.robot_state, self._on_state)
         self.lc.subscribe(topics.telemetry, self._on_telemetry)
         self.lc.subscribe(topics.safety_event, self._on_safety)
+        if self.opts.view_fd is not None:
+            from handoff_tools.sim.view import publisher_for
+            self.view = publisher_for(self)
         self.keyboard = None
         self.source = source or self.p.source
         if self.source is None:
@@ -562,6 +591,8 @@ class SimSession:
             self._stop_children()
         finally:
             self.event_log.close()
+            if self.view is not None:
+                self.view.close(self)
 
     def pump(self, stop_before=None) -> bool:
         """Step the session on the bridge's states until it is done (returns False) or, in
@@ -742,8 +773,18 @@ def run_sim(options: SimOptions, argv: list[str]) -> int:
     """Entry point of `handoff sim` (argv: the CLI arguments, for the netns re-exec)."""
     prepared = prepare(options)       # every input checked before anything starts
     check_binaries()
+    viewer = None
+    if options.view and options.netns != "inside":   # served host side; the session writes its pipe
+        from handoff_tools.sim.view import LiveViewer, ViewError
+        try:
+            viewer = LiveViewer(prepared.robot, options.view_port)
+        except ViewError as exc:
+            raise SimError(str(exc)) from None
+        if options.netns == "host":
+            options.view_fd = viewer.take_write_fd()
     if options.netns == "private":
-        return run_in_private_netns(argv)
+        rc = run_in_private_netns(argv, view_fd=viewer.take_write_fd() if viewer else None)
+        return viewer.linger(rc) if viewer else rc
     if options.netns == "inside":
         assert_private_network()
     else:
@@ -753,7 +794,7 @@ def run_sim(options: SimOptions, argv: list[str]) -> int:
             report = SimSession(prepared).run()
     except SimInterrupted as exc:
         print(f"[sim] {exc}: runtime and bridge stopped, log closed", file=sys.stderr, flush=True)
-        return 128 + exc.signum
+        return viewer.linger(128 + exc.signum) if viewer else 128 + exc.signum
     if report is not None:
         print_report_summary(report)
-    return 0
+    return viewer.linger(0) if viewer else 0
