@@ -395,6 +395,10 @@ def test_wbc_teacher_gets_the_clip_reference_terms(tmp_path):
     assert walker.command.rel_recover_envs == 0.0 and not walker.motion_reference
     full = student_task(handoff_distillation_cfg(), str(ckpt))
     assert full.command.rel_recover_envs == 0.2 and full.motion_reference and full.motion.synth_kinds == ("reach",)
+    # commands paired with the WBC teacher: every env's z and wrists from the clip frame it tracks
+    assert full.command.rel_reference_upper_envs == 1.0 and walker.command.rel_reference_upper_envs == 0.0
+    independent = student_task(handoff_distillation_cfg(), str(ckpt), upper_commands="independent")
+    assert independent.motion_reference and independent.command.rel_reference_upper_envs == 0.0
     assert not student_task(handoff_distillation_cfg(), None).motion_reference
 
     cfg = TrainCfg(distill="ablation", ablation="direct", wbc_teacher=str(ckpt), save_interval=100,

@@ -38,6 +38,10 @@ def add_parsers(sub) -> None:
     train.add_argument("--pure-distill", dest="pure_distill", action="store_true",
                        help="student: no PPO surrogate/entropy, only the distillation terms (DAgger: the "
                             "student acts, the teachers label); TrainCfg.policy_gradient_coef = 0")
+    train.add_argument("--upper-commands", dest="upper_commands", choices=("paired", "independent"),
+                       default=None,
+                       help="student with a trained WBC teacher: z and wrist commands from the clip frame the "
+                            "teacher tracks (paired, default) or drawn independently of it (the ablation)")
     train.add_argument("--kl-anneal-updates", dest="kl_anneal_updates", type=int, default=None, metavar="N",
                        help="student: cosine-anneal the KL coefficients over N updates (default: the run's "
                             "--iterations, so they reach their end values; 60000 = the paper read literally)")
@@ -99,6 +103,10 @@ def cmd_train(args: argparse.Namespace) -> int:
         print(f"error: --learning-rate applies to student, teacher-wbc and the ablation rows; {args.task} trains "
               "with rsl-rl's runner config", file=sys.stderr)
         return 2
+    if getattr(args, "upper_commands", None) is not None and (args.task in TEACHER_TASKS or
+                                                               args.task == "teacher-wbc"):
+        print(f"error: --upper-commands sets the student's commands; {args.task} has none", file=sys.stderr)
+        return 2
     if getattr(args, "kl_anneal_updates", None) is not None and (args.task in TEACHER_TASKS or
                                                                   args.task == "teacher-wbc"):
         print(f"error: --kl-anneal-updates schedules the student's distillation KL; {args.task} has none",
@@ -158,6 +166,8 @@ def _apply_run_options(cfg, args: argparse.Namespace):
         cfg = replace(cfg, policy_gradient_coef=0.0)
     if args.iterations:
         cfg = replace(cfg, max_iterations=args.iterations)
+    if getattr(args, "upper_commands", None) is not None:
+        cfg = replace(cfg, upper_commands=args.upper_commands)
     if getattr(args, "kl_anneal_updates", None) is not None:
         if args.kl_anneal_updates <= 0:
             raise TrainingError(f"--kl-anneal-updates: expected a positive number of updates, got "

@@ -41,6 +41,9 @@ class TrainCfg:
     ablation: str | None = None        # a Table 1a row (handoff_training.ablations); distill = "ablation"
     stability: bool = False            # B.5 stability stack on this policy's rewards
     wbc_teacher: str | None = None     # teacher-wbc checkpoint (model_N.pt) for distillation
+    # z, pL, pR while the WBC teacher supervises: from the clip frame it tracks ("paired"), or
+    # drawn at random ("independent", an ablation: the arm KL then pulls toward unrelated arms)
+    upper_commands: Literal["paired", "independent"] = "paired"
     student_init_std: float = 1.0      # the student's shared sigma at init (appendix C.4: 1.0)
     domain_rand: bool = True           # C.5 domain randomisation (critic block stays, nominal, when off)
     # Weight of PPO's surrogate and entropy terms in the student loss (1 = the paper's L_PPO + KL).

@@ -73,18 +73,26 @@ def student_env_cfg_for(cfg: TrainCfg, task=None, rank: int = 0):
     return env_cfg
 
 
-def student_task(dcfg, wbc_ckpt: str | None, domain_rand: bool = True) -> StudentTaskCfg:
+def student_task(dcfg, wbc_ckpt: str | None, domain_rand: bool = True,
+                 upper_commands: str = "paired") -> StudentTaskCfg:
     """The student task for a distillation config. Recovery flags (and with them the fallen
     resets) only where a recovery teacher supervises the flagged samples - without one they would
     be unsupervised fallen robots; ablation rows set their own fraction on top. Motion clips only
-    when a trained WBC teacher is queried, and then the clip set it was trained on. `domain_rand`
-    False: no randomisation (TrainCfg.domain_rand, `--no-dr`)."""
+    when a trained WBC teacher is queried, and then the clip set it was trained on; `upper_commands`
+    "paired" then reads every env's z and wrist commands from the clip frame the teacher tracks,
+    so the arm-slice KL pulls toward arms that reach the commanded wrists ("independent": drawn
+    at random, unrelated to the frame - the ablation). `domain_rand` False: no randomisation
+    (TrainCfg.domain_rand, `--no-dr`)."""
+    if upper_commands not in UPPER_COMMANDS:
+        raise TrainingError(f"upper commands: one of {UPPER_COMMANDS}, got {upper_commands!r}")
     names = {t.name for t in dcfg.teachers}
     task = StudentTaskCfg(motion_reference=False)
     if "amp" not in names:
         task = replace(task, command=replace(task.command, rel_recover_envs=0.0))
     if "wbc" in names and wbc_ckpt and is_wbc_checkpoint(wbc_ckpt):
         task = replace(task, motion_reference=True, motion=checkpoint_motion_task(wbc_ckpt))
+        if upper_commands == "paired":
+            task = replace(task, command=replace(task.command, rel_reference_upper_envs=1.0))
     if not domain_rand:
         task = replace(task, domain_rand=replace(task.domain_rand, enabled=False))
     return task
@@ -131,6 +139,8 @@ def student_teachers(cfg: TrainCfg, dcfg, env, device: str, wbc_ckpt: str | None
     return teachers
 
 
+UPPER_COMMANDS = ("paired", "independent")
+
 # The ONNX walker OnnxTeacher runs, and the distillations that use it as their locomotion teacher.
 WALKER_TEACHER = "holosoma-g1-walk"
 WALKER_DISTILLS = ("walker", "walker-whole-body")
@@ -147,7 +157,8 @@ def make_student_trainer(cfg: TrainCfg, out, device: str = "cpu", resume: bool =
     wbc_ckpt = cfg.wbc_teacher or teacher_checkpoints.get("wbc")
     if env is None:
         os.environ.setdefault("WANDB_MODE", "disabled")
-        env_cfg = student_env_cfg_for(cfg, student_task(dcfg, wbc_ckpt, cfg.domain_rand), dist.rank)
+        env_cfg = student_env_cfg_for(cfg, student_task(dcfg, wbc_ckpt, cfg.domain_rand, cfg.upper_commands),
+                                      dist.rank)
         env = RslRlVecEnvWrapper(ManagerBasedRlEnv(cfg=env_cfg, device=device))
     obs = env.get_observations()
     actor = StudentActor(StudentCfg(num_experts=dcfg.num_experts, init_std=cfg.student_init_std)).to(device)
