@@ -14,7 +14,8 @@ say() { printf '\033[1m[setup]\033[0m %s\n' "$*"; }
 # --- Debian packages --------------------------------------------------------------
 apt_packages=(build-essential cmake ninja-build pkg-config git libeigen3-dev libyaml-cpp-dev
               libgtest-dev libgmock-dev libglib2.0-dev libosmesa6 iproute2 util-linux
-              python3-venv cyclonedds-dev cyclonedds-tools clang libclang-rt-14-dev)
+              python3-venv cyclonedds-dev cyclonedds-tools clang libclang-rt-14-dev
+              chromium)   # headless Chromium: the live viewer's screenshot test
 missing=()
 for p in "${apt_packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
