@@ -32,8 +32,8 @@ include(HandoffDependencies)
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
 if(HANDOFF_FUZZ)
-  # The fuzz targets need the generated LCM types from runtime/, nothing else of it.
-  set(HANDOFF_WITH_DDS OFF)
+  # The fuzz targets need the generated LCM (and unitree_hg) types from runtime/, nothing
+  # else of it.
   add_subdirectory(runtime EXCLUDE_FROM_ALL)
   enable_testing()
   add_subdirectory(tests/cpp/fuzz)

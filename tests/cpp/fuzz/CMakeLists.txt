@@ -20,6 +20,15 @@ target_include_directories(handoff_fuzz_loaders PUBLIC "${CMAKE_SOURCE_DIR}/runt
 target_link_libraries(handoff_fuzz_loaders PUBLIC yaml-cpp Eigen3::Eigen onnxruntime::onnxruntime mujoco::mujoco
                       handoff_lcm_types Threads::Threads)
 target_compile_definitions(handoff_fuzz_loaders PRIVATE HANDOFF_DEFAULT_SITE_PACKAGES="${HANDOFF_SITE_PACKAGES}")
+if(HANDOFF_WITH_DDS)
+  # transport.dds of the runtime YAML (DdsConfig::load) and what its source needs.
+  target_sources(handoff_fuzz_loaders PRIVATE "${CMAKE_SOURCE_DIR}/runtime/transport/dds/dds_link.cpp"
+                 "${CMAKE_SOURCE_DIR}/runtime/transport/dds/dds_conversions.cpp"
+                 "${CMAKE_SOURCE_DIR}/runtime/transport/dds/unitree_crc.cpp")
+  target_link_libraries(handoff_fuzz_loaders PUBLIC handoff_unitree_hg_idl CycloneDDS::ddsc)
+  target_include_directories(handoff_fuzz_loaders PUBLIC "${CMAKE_BINARY_DIR}/runtime")
+  target_compile_definitions(handoff_fuzz_loaders PUBLIC HANDOFF_WITH_DDS=1)
+endif()
 
 # Seeds: the committed configs (YAML only: the ONNX files would only raise -max_len),
 # plus every input that once broke a loader (regressions/<target>, also run on their own).
