@@ -221,3 +221,22 @@ def test_transform_clip_moves_bodies(known, kin):
     moved = F.transform_clip(known, yaw=np.pi / 2, offset=(1.0, 0, 0), kin=kin)
     p = known.body_pos_w[3, 7]
     np.testing.assert_allclose(moved.body_pos_w[3, 7], [1.0 - p[1], p[0], p[2]], atol=1e-9)
+
+
+def test_resample_keeps_the_motion_and_rebuilds_the_bodies():
+    import numpy as np
+    import pytest as _pytest
+
+    from handoff_tools.motion.clip import ClipError, resample
+    from handoff_tools.motion.synth import synth
+
+    clip = synth("squat")                                 # 50 fps
+    slow = resample(clip, 30.0)
+    back = resample(slow, 50.0)
+    assert slow.fps == 30.0 and abs((slow.num_frames - 1) / 30.0 - (clip.num_frames - 1) / 50.0) < 1 / 30.0
+    n = min(back.num_frames, clip.num_frames)
+    assert np.abs(back.joint_pos[:n] - clip.joint_pos[:n]).max() < 0.02       # a smooth squat survives
+    assert np.allclose(np.linalg.norm(slow.root_quat, axis=1), 1.0)
+    assert resample(clip, 50.0) is clip
+    with _pytest.raises(ClipError, match="positive frame rate"):
+        resample(clip, 0.0)

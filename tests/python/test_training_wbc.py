@@ -124,3 +124,54 @@ def test_smoke_run_writes_a_distillation_teacher(tmp_path):
     teacher.reset(torch.tensor([True, False, False]))
     mu2, _ = teacher(p, cmd)
     assert torch.allclose(mu, mu2, atol=1e-5)      # constant input: the history stays constant
+
+
+CLIP = ROOT / "tests" / "data" / "motion" / "squat_lafan.csv"    # a 30 fps LAFAN1-format squat (4.6 s)
+
+
+def test_clips_from_files_folders_and_manifests(tmp_path):
+    from handoff_training.errors import TrainingError
+    from handoff_training.tasks.wbc.motion import clip_paths
+
+    assert clip_paths([str(CLIP)]) == [CLIP]
+    assert clip_paths([str(CLIP.parent)]) == [CLIP]
+    manifest = tmp_path / "clips.yaml"
+    manifest.write_text(f"clips: [{CLIP}]\n")
+    listed = tmp_path / "clips.txt"
+    listed.write_text("# one per line, relative to this file\n" + os.path.relpath(CLIP, tmp_path) + "\n")
+    assert clip_paths([str(manifest)]) == [CLIP] and clip_paths([str(listed)]) == [tmp_path / os.path.relpath(CLIP, tmp_path)]
+    for bad, why in ((tmp_path / "nope.npz", "no such file"), (tmp_path, "no clip files")):
+        with pytest.raises(TrainingError, match=why):
+            clip_paths([str(bad)])
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("clips: [missing.csv]\n")
+    with pytest.raises(TrainingError, match="missing clips"):
+        clip_paths([str(broken)])
+
+
+def test_a_lafan_clip_loads_at_the_policy_rate_and_cop_filtered():
+    from handoff_tools.motion.formats import load
+    from handoff_training.tasks.wbc.config import WbcTaskCfg
+    from handoff_training.tasks.wbc.motion import CLIP_FPS, load_clips
+
+    raw = load(CLIP)
+    [plain] = load_clips(WbcTaskCfg(clips=(str(CLIP),), cop_filter=False))
+    [filtered] = load_clips(WbcTaskCfg(clips=(str(CLIP),)))
+    assert raw.fps == 30.0 and plain.fps == filtered.fps == CLIP_FPS
+    assert abs((plain.num_frames - 1) / CLIP_FPS - (raw.num_frames - 1) / raw.fps) < 1.0 / CLIP_FPS
+    assert plain.joint_pos.shape[1] == 29 and filtered.num_frames == plain.num_frames
+
+
+def test_smoke_run_on_a_shipped_clip(tmp_path):
+    env = dict(os.environ, CUDA_VISIBLE_DEVICES="", WANDB_MODE="disabled",
+               PYTHONPATH=os.pathsep.join([str(ROOT / "python"), str(ROOT / "training")]))
+    out = tmp_path / "wbc"
+    proc = subprocess.run([sys.executable, "-m", "handoff_tools.cli", "train", "teacher-wbc", "--smoke",
+                           "--num-envs", "4", "--iterations", "1", "--clips", str(CLIP), "--out", str(out)],
+                          env=env, capture_output=True, text=True, timeout=240, cwd=ROOT)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    ckpt = torch.load(out / "model_1.pt", weights_only=False)
+    assert ckpt["motion"]["clips"] == [str(CLIP)] and ckpt["motion"]["cop_filter"]
+    bad = subprocess.run([sys.executable, "-m", "handoff_tools.cli", "train", "teacher-loco", "--clips", str(CLIP),
+                          "--out", str(tmp_path / "x")], env=env, capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert bad.returncode == 2 and "--clips gives the WBC teacher" in bad.stderr

@@ -38,6 +38,10 @@ def add_parsers(sub) -> None:
     train.add_argument("--pure-distill", dest="pure_distill", action="store_true",
                        help="student: no PPO surrogate/entropy, only the distillation terms (DAgger: the "
                             "student acts, the teachers label); TrainCfg.policy_gradient_coef = 0")
+    train.add_argument("--clips", action="append", default=[], metavar="PATH",
+                       help="teacher-wbc: motion data to track (repeatable): a clip in any format `handoff motion` "
+                            "reads (mjlab/holosoma npz, LAFAN1 or BONES-SEED CSV, GMR pkl), a folder of them or a "
+                            "manifest (.yaml/.txt); CoP-filtered before training (default: synthetic clips)")
     train.add_argument("--upper-commands", dest="upper_commands", choices=("paired", "independent"),
                        default=None,
                        help="student with a trained WBC teacher: z and wrist commands from the clip frame the "
@@ -102,6 +106,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     if getattr(args, "learning_rate", None) and args.task in TEACHER_TASKS:
         print(f"error: --learning-rate applies to student, teacher-wbc and the ablation rows; {args.task} trains "
               "with rsl-rl's runner config", file=sys.stderr)
+        return 2
+    if getattr(args, "clips", None) and args.task != "teacher-wbc":
+        print(f"error: --clips gives the WBC teacher its motion data; {args.task} tracks no clips", file=sys.stderr)
         return 2
     if getattr(args, "upper_commands", None) is not None and (args.task in TEACHER_TASKS or
                                                                args.task == "teacher-wbc"):
@@ -195,7 +202,10 @@ def _select_device(args: argparse.Namespace) -> str:
 def _train_wbc(args: argparse.Namespace) -> int:
     from handoff_training.rl.wbc import make_wbc_trainer
 
-    cfg = TrainCfg(task="teacher-wbc", stability=args.stability)
+    cfg = TrainCfg(task="teacher-wbc", stability=args.stability, clips=tuple(args.clips))
+    if cfg.clips:
+        from handoff_training.tasks.wbc.motion import clip_paths
+        clip_paths(cfg.clips)   # a bad path fails here, before the env is built
     cfg, device = _apply_run_options(cfg, args)
     trainer = make_wbc_trainer(cfg, args.out, device=device, resume=args.resume)
     try:

@@ -82,6 +82,33 @@ def from_root_and_joints(fps: float, root_pos, root_quat_wxyz, joint_pos, kin=No
     return finish_clip(fps, joint_pos, body_pos, body_quat)
 
 
+def resample(clip: Clip, fps: float, kin=None) -> Clip:
+    """The clip at another frame rate: root position and joints interpolated linearly, the root
+    orientation by slerp, bodies recomputed by forward kinematics (so they stay consistent)."""
+    fps = float(fps)
+    if not np.isfinite(fps) or fps <= 0:
+        raise ClipError(f"resample: expected a positive frame rate, got {fps}")
+    if abs(fps - clip.fps) < 1e-9 or clip.num_frames < 2:
+        return clip
+    duration = (clip.num_frames - 1) / clip.fps
+    t_new = np.arange(int(np.floor(duration * fps + 1e-9)) + 1) / fps
+    t_old = np.arange(clip.num_frames) / clip.fps
+    i = np.clip(np.searchsorted(t_old, t_new, side="right") - 1, 0, clip.num_frames - 2)
+    w = ((t_new - t_old[i]) * clip.fps)[:, None]
+    lerp = lambda a: a[i] * (1.0 - w) + a[i + 1] * w  # noqa: E731
+    q0, q1 = clip.root_quat[i], clip.root_quat[i + 1].copy()
+    q1[np.sum(q0 * q1, axis=1) < 0] *= -1.0            # the short way round
+    dot = np.clip(np.sum(q0 * q1, axis=1, keepdims=True), -1.0, 1.0)
+    theta = np.arccos(dot)
+    small = theta[:, 0] < 1e-6
+    sin = np.where(small[:, None], 1.0, np.sin(theta))
+    a = np.where(small[:, None], 1.0 - w, np.sin((1.0 - w) * theta) / sin)
+    b = np.where(small[:, None], w, np.sin(w * theta) / sin)
+    quat = a * q0 + b * q1
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    return from_root_and_joints(fps, lerp(clip.root_pos), quat, lerp(clip.joint_pos), kin)
+
+
 def finish_clip(fps, joint_pos, body_pos, body_quat) -> Clip:
     dt = 1.0 / fps
     if joint_pos.shape[0] < 2:

@@ -41,6 +41,8 @@ class TrainCfg:
     ablation: str | None = None        # a Table 1a row (handoff_training.ablations); distill = "ablation"
     stability: bool = False            # B.5 stability stack on this policy's rewards
     wbc_teacher: str | None = None     # teacher-wbc checkpoint (model_N.pt) for distillation
+    # teacher-wbc: motion files, folders or manifests (tasks/wbc/motion.py); () = synthetic clips
+    clips: tuple[str, ...] = ()
     # z, pL, pR while the WBC teacher supervises: from the clip frame it tracks ("paired"), or
     # drawn at random ("independent", an ablation: the arm KL then pulls toward unrelated arms)
     upper_commands: Literal["paired", "independent"] = "paired"

@@ -27,7 +27,7 @@ def make_wbc_trainer(cfg: TrainCfg, out, device: str = "cpu", resume: bool = Fal
     """`env`: an already built RslRlVecEnvWrapper of the WBC env (mjlab's train script); None builds it."""
     dist, device, out = start_run(cfg, out, device)
     task = task or WbcTaskCfg(stability=StabilityCfg(enabled=bool(cfg.stability)),
-                              domain_rand=DomainRandCfg(enabled=bool(cfg.domain_rand)))
+                              domain_rand=DomainRandCfg(enabled=bool(cfg.domain_rand)), clips=tuple(cfg.clips))
     if env is None:
         env_cfg = wbc_env_cfg(cfg.ppo.num_envs, task)
         env_cfg.seed = cfg.seed + dist.rank

@@ -8,11 +8,59 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from handoff_training.errors import TrainingError
 from handoff_training.tasks.wbc.config import WbcTaskCfg
 
 
 def _cache_dir() -> Path:
     return Path(os.environ.get("HANDOFF_CACHE", Path.home() / ".cache" / "handoff")) / "wbc_clips"
+
+
+CLIP_FPS = 50.0
+CLIP_SUFFIXES = (".npz", ".csv", ".pkl")
+
+
+def clip_paths(specs) -> list[Path]:
+    """Motion files from `--clips` entries: a clip file in any format handoff_tools.motion reads
+    (mjlab / holosoma npz, LAFAN1 or BONES-SEED CSV, GMR pkl), a folder of them, or a manifest
+    (.yaml / .txt: one path per line or a `clips:` list, relative to the manifest)."""
+    out: list[Path] = []
+    for spec in map(Path, specs):
+        if spec.is_dir():
+            found = sorted(p for p in spec.iterdir() if p.suffix in CLIP_SUFFIXES and p.is_file())
+            if not found:
+                raise TrainingError(f"--clips {spec}: no clip files ({', '.join(CLIP_SUFFIXES)}) in the folder")
+            out += found
+        elif spec.suffix in (".yaml", ".yml", ".txt"):
+            out += _manifest(spec)
+        elif spec.is_file():
+            out.append(spec)
+        else:
+            raise TrainingError(f"--clips {spec}: no such file or folder")
+    return out
+
+
+def _manifest(path: Path) -> list[Path]:
+    from handoff_tools.config_fields import load_yaml
+    from handoff_tools.errors import ConfigError
+
+    if not path.is_file():
+        raise TrainingError(f"--clips {path}: no such manifest")
+    if path.suffix == ".txt":
+        entries = [ln.strip() for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
+    else:
+        try:
+            data = load_yaml(path)
+        except ConfigError as exc:
+            raise TrainingError(f"--clips {path}: {exc}") from exc
+        entries = data.get("clips") if isinstance(data, dict) else data
+        if not isinstance(entries, list) or not all(isinstance(e, str) for e in entries):
+            raise TrainingError(f"--clips {path}: expected a list of clip paths (or `clips:` with one)")
+    paths = [p if p.is_absolute() else path.parent / p for p in map(Path, entries)]
+    missing = [str(p) for p in paths if not p.is_file()]
+    if missing or not paths:
+        raise TrainingError(f"--clips {path}: " + (f"missing clips {missing}" if missing else "lists no clips"))
+    return paths
 
 
 def load_clips(cfg: WbcTaskCfg):
@@ -26,12 +74,12 @@ def load_clips(cfg: WbcTaskCfg):
         return CopFilter().filter_clip(clip)[0]
 
     if cfg.clips:
-        paths = []
-        for p in map(Path, cfg.clips):
-            paths += sorted(p.glob("*.npz")) if p.is_dir() else [p]
-        if not paths:
-            raise FileNotFoundError(f"no npz clips in {cfg.clips}")
-        return [cop(load_npz(p)) for p in paths]
+        from handoff_tools.motion.clip import resample
+        from handoff_tools.motion.formats import load
+
+        paths = clip_paths(cfg.clips)
+        # One frame rate for the library (the synthetic clips' 50 Hz, the policy rate).
+        return [cop(resample(load(p), CLIP_FPS)) for p in paths]
     from handoff_tools.motion.synth import synth
 
     out = []
