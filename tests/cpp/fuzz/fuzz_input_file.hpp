@@ -5,21 +5,39 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
 #include <filesystem>
 #include <string>
+#include <system_error>
 #include <typeinfo>
+#include <vector>
 
 #include "common/robot_config.hpp"  // ConfigError
 
 namespace handoff::fuzz {
 
+// What this process wrote to the temp dir, removed when it exits (a crash leaves it).
+struct Scratch {
+  std::vector<std::filesystem::path> paths;
+  ~Scratch() {
+    std::error_code ignored;
+    for (const auto& p : paths) std::filesystem::remove_all(p, ignored);
+  }
+};
+inline Scratch& scratch() {
+  static Scratch s;
+  return s;
+}
+
 // `dir` decides what relative paths inside the input resolve against.
 inline std::string write_input(const std::string& dir, const char* stem, const uint8_t* data, size_t size) {
   const std::string path = dir + "/." + stem + "_fuzz_" + std::to_string(::getpid()) + ".yaml";
+  std::vector<std::filesystem::path>& written = scratch().paths;
+  if (std::find(written.begin(), written.end(), path) == written.end()) written.push_back(path);
   std::FILE* f = std::fopen(path.c_str(), "wb");
   if (!f) {
     std::perror(path.c_str());
@@ -37,6 +55,7 @@ inline std::string linked_folder(const std::string& source) {
   const fs::path dir = fs::temp_directory_path() / ("handoff_fuzz_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir);
+  scratch().paths.push_back(dir);
   for (const fs::directory_entry& entry : fs::directory_iterator(source)) {
     fs::create_symlink(entry.path(), dir / entry.path().filename());
   }
