@@ -9,6 +9,7 @@
 #include "common/policy_contract.hpp"
 #include "common/robot_config.hpp"
 #include "common/types.hpp"
+#include "common/version.hpp"
 #include "controller/controller.hpp"
 #include "observation/observation_builder.hpp"
 
@@ -53,6 +54,8 @@ OperatorRequest parse_request(const std::string& text) {
 
 PYBIND11_MODULE(_runtime, m) {
   m.doc() = "handoff C++ runtime: robot config, policy contract, observation builder and controller";
+  // The build's version, commit and date: the same string the executables' --version print.
+  m.def("version", [] { return std::string(handoff::version_string()); });
 
   // pybind11 tries translators newest first, so the base goes first and the Python
   // ContractError subclasses ConfigError, as in C++.

@@ -136,10 +136,11 @@ TEST(LinkProcesses, SecondLowstateWriterDampsOverDds) {
   ASSERT_EQ(code, 0) << out;
   EXPECT_EQ(find(out, "runtime_rc=(\\d+)"), "0") << out;
   // The writer count finds it; its states' ticks, interleaved with the robot's, usually
-  // go backwards first.
+  // go backwards first. On a loaded machine the stand-up may not be over when the second
+  // writer starts: damping out of STAND_UP is the same reaction.
   EXPECT_NE(out.find("robot link fault: another process publishes rt/lowstate"), std::string::npos) << out;
-  EXPECT_TRUE(std::regex_search(out, std::regex("POLICY -> DAMP \\((another process publishes rt/lowstate|robot "
-                                                "state tick went backwards)")))
+  EXPECT_TRUE(std::regex_search(out, std::regex("(STAND_UP|POLICY) -> DAMP \\((another process publishes "
+                                                "rt/lowstate|robot state tick went backwards)")))
       << out;
 }
 

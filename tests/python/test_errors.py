@@ -71,8 +71,10 @@ def test_cli_lets_a_bug_through(monkeypatch):
 
 def test_no_system_exit_in_library_code():
     """Library code raises errors; only a script's `__main__` turns main()'s code into an exit."""
-    hits = subprocess.run(["grep", "-rn", "SystemExit", "python", "training", "--include=*.py"],
-                          cwd=REPO_ROOT, capture_output=True, text=True).stdout.splitlines()
+    hits = subprocess.run(["grep", "-rnE", r"raise SystemExit|SystemExit\(|sys\.exit\(", "python", "training",
+                           "--include=*.py"], cwd=REPO_ROOT, capture_output=True, text=True).stdout.splitlines()
+    # The CLI entry's `sys.exit(main())` is the one place an exit status leaves the program.
+    hits = [h for h in hits if not h.endswith("sys.exit(main())")]
     assert hits == []
 
 

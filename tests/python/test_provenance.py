@@ -147,3 +147,12 @@ def test_eval_results_use_the_same_block():
 
     header = result_header({"policy": "p", "adapter": "ik", "ik_head": None}, None, "handoff eval velocity")
     _check(header["provenance"], "handoff eval velocity")
+
+
+def test_the_bindings_report_the_same_version_as_the_package():
+    import pytest as _pytest
+
+    runtime = _pytest.importorskip("handoff_tools._runtime")
+    import handoff_tools
+
+    assert runtime.version().startswith(handoff_tools.__version__ + " (commit ")

@@ -40,9 +40,12 @@ def test_h100_script_cpu_twin(tmp_path):
     assert report["parity_max_abs_diff"] <= 1e-5 and report["iteration"] == 2
     assert "OK: contract matches robot" in (tmp_path / "inspect.txt").read_text()
     summary = json.loads((run / "summary.json").read_text())
-    assert summary["kl_body"] > 0 and summary["coef_body"] == pytest.approx(0.4, abs=1e-3)
+    # The KL coefficients are annealed over the run's own 2 updates: the last one (index 1) is
+    # half way along the cosine.
+    from handoff_training.distill.schedule import CosineScheduleCfg
+    assert summary["kl_body"] > 0 and summary["coef_body"] == pytest.approx(CosineScheduleCfg(0.4, 0.2, 2)(1), abs=1e-3)
     # the default recipe: the walker on all 29 dims, pure distillation
-    assert summary["kl_arm"] > 0 and summary["coef_arm"] == pytest.approx(0.1, abs=1e-3)
+    assert summary["kl_arm"] > 0 and summary["coef_arm"] == pytest.approx(CosineScheduleCfg(0.1, 0.05, 2)(1), abs=1e-3)
     cfg = json.loads((run / "train_cfg.json").read_text())
     assert cfg["distill"] == "walker-whole-body" and cfg["policy_gradient_coef"] == 0.0
     # evaluated beside the committed baseline
