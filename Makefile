@@ -5,7 +5,8 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 BUILD  := build/release
 # The libFuzzer tree of the YAML loaders (clang; scripts/setup.sh configures it when clang
-# has libFuzzer): `make test` runs its bounded fuzz tests when it exists.
+# has libFuzzer): `make test` replays its seeds and regression inputs when it exists (deterministic);
+# `make fuzz` explores.
 FUZZ_BUILD := build/fuzz-config
 FUZZ_SECONDS ?= 600
 
@@ -24,7 +25,7 @@ test: setup
 test-cpp:
 	@cd $(BUILD) && ctest --output-on-failure -j2
 	@if [ -f $(FUZZ_BUILD)/CTestTestfile.cmake ]; then \
-	  cmake --build $(FUZZ_BUILD) -j2 -- --quiet && cd $(FUZZ_BUILD) && ctest --output-on-failure -j2; fi
+	  cmake --build $(FUZZ_BUILD) -j2 -- --quiet && cd $(FUZZ_BUILD) && ctest --output-on-failure -j2 -R _regressions; fi
 
 test-python:
 	@$(PY) -m pytest -q tests/python

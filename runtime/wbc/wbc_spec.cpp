@@ -56,8 +56,9 @@ double optional_double(const YAML::Node& parent, const std::string& key, double 
 void check_known(const YAML::Node& node, const std::set<std::string>& known, const std::string& path,
                  const std::string& file) {
   for (const auto& item : node) {
-    const std::string key = item.first.as<std::string>();
-    if (!known.count(key)) {
+    // A complex key (`? [a, b]`, a map) is not a field name: refused like an unknown one.
+    const std::string key = item.first.IsScalar() ? item.first.Scalar() : YAML::Dump(item.first);
+    if (!item.first.IsScalar() || !known.count(key)) {
       std::string list;
       for (const std::string& k : known) list += (list.empty() ? "" : ", ") + k;
       fail(file, join(path, key), "unknown field (known: " + list + ")");
