@@ -59,6 +59,15 @@ class LogSummary:
     safety_events: list[dict] = field(default_factory=list)
 
 
+def yaw_frame_velocity(state) -> np.ndarray:
+    """A robot_state_t's world velocity rotated into the heading (yaw) frame: forward, left,
+    and the yaw rate."""
+    _, yaw = tilt_and_yaw(state.imu_quat)
+    c, s = math.cos(yaw), math.sin(yaw)
+    vx_w, vy_w = state.base_lin_vel[0], state.base_lin_vel[1]
+    return np.array([c * vx_w + s * vy_w, -s * vx_w + c * vy_w, state.imu_gyro[2]])
+
+
 def read_log(path: str | Path, topics: Topics = Topics()) -> LogSummary:
     """The log's states, commands, telemetry and safety events. Commands, the policy start and
     events are placed on the sim clock by the state they refer to (a command's utime, a tick),
@@ -82,12 +91,9 @@ def read_log(path: str | Path, topics: Topics = Topics()) -> LogSummary:
                 now = float(msg.sim_time)
                 tick_to_time[int(msg.tick)] = now
                 utime_to_time[int(msg.utime)] = now
-                tilt, yaw = tilt_and_yaw(msg.imu_quat)
-                c, s = math.cos(yaw), math.sin(yaw)
-                vx_w, vy_w = msg.base_lin_vel[0], msg.base_lin_vel[1]
-                # World velocity rotated into the heading (yaw) frame: forward / left / yaw rate.
-                vel = np.array([c * vx_w + s * vy_w, -s * vx_w + c * vy_w, msg.imu_gyro[2]])
-                summary.states.append(_State(now, np.array(msg.base_pos, float), vel, tilt, np.array(msg.q, float)))
+                tilt, _ = tilt_and_yaw(msg.imu_quat)
+                summary.states.append(_State(now, np.array(msg.base_pos, float), yaw_frame_velocity(msg), tilt,
+                                             np.array(msg.q, float)))
             elif event.channel == topics.command:
                 msg = types.command_t.decode(event.data)
                 commands.append((int(msg.utime), now, tuple(msg.values)))

@@ -713,15 +713,12 @@ class SimSession:
 
     def _accumulate_velocity(self, msg) -> None:
         """Sum the yaw-frame velocity of every new state since the last status line."""
-        from handoff_tools.sim.report import tilt_and_yaw
+        from handoff_tools.sim.report import yaw_frame_velocity
 
         if msg.tick == self._velocity_tick:
             return
         self._velocity_tick = msg.tick
-        _, yaw = tilt_and_yaw(msg.imu_quat)
-        c, s = math.cos(yaw), math.sin(yaw)
-        v = (c * msg.base_lin_vel[0] + s * msg.base_lin_vel[1], -s * msg.base_lin_vel[0] + c * msg.base_lin_vel[1],
-             msg.imu_gyro[2])
+        v = yaw_frame_velocity(msg)
         self._velocity_sum = [a + b for a, b in zip(self._velocity_sum, v)]
         self._velocity_count += 1
 
