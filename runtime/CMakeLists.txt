@@ -1,7 +1,7 @@
 # The runtime library: command -> observation -> policy -> action -> tracker, with the
 # safety state machine beside it and the controller composing them. One folder per
 # stage; every .cpp in those folders belongs to the library.
-set(HANDOFF_RUNTIME_STAGES common contract command observation policy action filter ik wbc stance tracker safety controller loop transport)
+set(HANDOFF_RUNTIME_STAGES common contract command observation policy action filter ik kinematics wbc stance tracker safety controller loop transport)
 set(_runtime_sources "")
 foreach(stage IN LISTS HANDOFF_RUNTIME_STAGES)
   file(GLOB_RECURSE _stage_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/${stage}/*.cpp")

@@ -14,8 +14,7 @@ DiffIkArms::DiffIkArms(const mjModel* model, const std::vector<std::string>& mot
                        const std::vector<int>& arm_motor_indices, const std::vector<double>& ready,
                        const DiffIkConfig& config, const std::string& root_body,
                        const std::array<std::string, 2>& wrist_bodies)
-    : model_(model), config_(config), arm_motor_indices_(arm_motor_indices), ready_(ready) {
-  if (model_ == nullptr) throw IkError("diff-IK arms: no model");
+    : model_(model), tree_(model), config_(config), arm_motor_indices_(arm_motor_indices), ready_(ready) {
   if (arm_motor_indices.size() != ready.size()) throw IkError("diff-IK arms: one ready value per arm motor");
   if (arm_motor_indices.empty() || static_cast<int>(arm_motor_indices.size()) > BoxQp::kMaxVars) {
     throw IkError("diff-IK arms: between 1 and " + std::to_string(BoxQp::kMaxVars) + " arm motors");
@@ -66,8 +65,16 @@ DiffIkArms::DiffIkArms(const mjModel* model, const std::vector<std::string>& mot
     wrist_body_[k] = mj_name2id(model_, mjOBJ_BODY, wrist_bodies[k].c_str());
     if (wrist_body_[k] < 0) throw IkError("diff-IK arms: body '" + wrist_bodies[k] + "' is not in the model");
   }
-  data_ = mj_makeData(model_);
-  if (data_ == nullptr) throw IkError("diff-IK arms: mj_makeData failed");
+  // The arm subtrees: each arm joint's body unless an arm joint above it already covers it.
+  for (int a = 0; a < nv; ++a) {
+    const int b = model_->dof_bodyid[var_dof_[a]];
+    bool covered = false;
+    for (int k = model_->body_parentid[b]; k > 0 && !covered; k = model_->body_parentid[k]) {
+      covered = std::find(var_dof_.begin(), var_dof_.end(), tree_.dof(k)) != var_dof_.end() && tree_.dof(k) >= 0;
+    }
+    if (!covered) arm_subtrees_.push_back(b);
+  }
+  qpos_.assign(model_->qpos0, model_->qpos0 + model_->nq);
   jacp_.assign(3 * model_->nv, 0.0);
   qvel_.assign(model_->nv, 0.0);
   q_call_.assign(model_->nq, 0.0);
@@ -81,9 +88,7 @@ DiffIkArms::DiffIkArms(const mjModel* model, const std::vector<std::string>& mot
   reset(nullptr);
 }
 
-DiffIkArms::~DiffIkArms() {
-  if (data_ != nullptr) mj_deleteData(data_);
-}
+DiffIkArms::~DiffIkArms() = default;
 
 void DiffIkArms::set_frozen(const double* q_motor) {
   // A frozen joint outside its limit is clipped just inside (as the Python adapter does):
@@ -91,19 +96,24 @@ void DiffIkArms::set_frozen(const double* q_motor) {
   for (size_t k = 0; k < other_qadr_.size(); ++k) {
     const double v = q_motor[other_motor_indices_[k]];
     const double lo = other_lo_[k], hi = other_hi_[k];
-    data_->qpos[other_qadr_[k]] = hi > lo ? std::clamp(v, lo + 1e-6, hi - 1e-6) : v;
+    qpos_[other_qadr_[k]] = hi > lo ? std::clamp(v, lo + 1e-6, hi - 1e-6) : v;
   }
 }
 
 void DiffIkArms::update_kinematics() {
-  mj_kinematics(model_, data_);
-  mj_comPos(model_, data_);  // cdof, for mj_jacBody
+  // The root stays where qpos0 puts it: the targets are in the root body's frame.
+  const int a = model_->jnt_qposadr[0];
+  tree_.forward(Eigen::Vector3d(qpos_[a], qpos_[a + 1], qpos_[a + 2]), quat_to_rotation(&qpos_[a + 3]), qpos_.data());
+}
+
+void DiffIkArms::update_arms() {
+  for (int b : arm_subtrees_) tree_.forward_subtree(b, qpos_.data());
 }
 
 void DiffIkArms::reset(const double* q_motor) {
-  std::copy(model_->qpos0, model_->qpos0 + model_->nq, data_->qpos);
+  std::copy(model_->qpos0, model_->qpos0 + model_->nq, qpos_.begin());
   if (q_motor != nullptr) set_frozen(q_motor);
-  for (size_t k = 0; k < arm_qadr_.size(); ++k) data_->qpos[arm_qadr_[k]] = ready_[k];
+  for (size_t k = 0; k < arm_qadr_.size(); ++k) qpos_[arm_qadr_[k]] = ready_[k];
   update_kinematics();
   output_ = ready_;
   filtered_ = ready_;
@@ -119,13 +129,9 @@ bool DiffIkArms::set_targets(const double* left, const double* right) {
 }
 
 void DiffIkArms::world_errors(std::array<Eigen::Vector3d, 2>& e) const {
-  using RowMat3 = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
-  const Eigen::Map<const RowMat3> R(data_->xmat + 9 * root_body_);
-  const Eigen::Map<const Eigen::Vector3d> p(data_->xpos + 3 * root_body_);
-  for (int k = 0; k < 2; ++k) {
-    const Eigen::Map<const Eigen::Vector3d> w(data_->xpos + 3 * wrist_body_[k]);
-    e[k] = w - (p + R * targets_[k]);
-  }
+  const Eigen::Matrix3d& R = tree_.rot(root_body_);
+  const Eigen::Vector3d& p = tree_.pos(root_body_);
+  for (int k = 0; k < 2; ++k) e[k] = tree_.pos(wrist_body_[k]) - (p + R * targets_[k]);
 }
 
 std::array<double, 2> DiffIkArms::errors() const {
@@ -134,7 +140,7 @@ std::array<double, 2> DiffIkArms::errors() const {
   return {e[0].norm(), e[1].norm()};
 }
 
-std::vector<double> DiffIkArms::qpos() const { return std::vector<double>(data_->qpos, data_->qpos + model_->nq); }
+std::vector<double> DiffIkArms::qpos() const { return qpos_; }
 
 const std::vector<double>& DiffIkArms::step(const double* q_motor) {
   const DiffIkConfig& c = config_;
@@ -143,7 +149,7 @@ const std::vector<double>& DiffIkArms::step(const double* q_motor) {
   ++stats_.calls;
   if (q_motor != nullptr) set_frozen(q_motor);
   update_kinematics();
-  std::copy(data_->qpos, data_->qpos + model_->nq, q_call_.begin());
+  std::copy(qpos_.begin(), qpos_.end(), q_call_.begin());
   const double c2 = c.wrist_cost * c.wrist_cost;
   const double p2 = c.posture_cost * c.posture_cost;
   std::array<Eigen::Vector3d, 2> e;
@@ -158,7 +164,7 @@ const std::vector<double>& DiffIkArms::step(const double* q_motor) {
     g_.setZero();
     double mu = 0.0;
     for (int w = 0; w < 2; ++w) {
-      mj_jacBody(model_, data_, jacp_.data(), nullptr, wrist_body_[w]);
+      tree_.jacobian(wrist_body_[w], tree_.pos(wrist_body_[w]), jacp_.data(), nullptr);
       for (int a = 0; a < nv; ++a) {
         const int da = var_dof_[a];
         const double ja0 = jacp_[da], ja1 = jacp_[model_->nv + da], ja2 = jacp_[2 * model_->nv + da];
@@ -171,7 +177,7 @@ const std::vector<double>& DiffIkArms::step(const double* q_motor) {
       mu += c.lm_damping * c2 * e[w].squaredNorm();
     }
     for (int a = 0; a < nv; ++a) {
-      const double q = data_->qpos[var_qadr_[a]];
+      const double q = qpos_[var_qadr_[a]];
       g_[a] += p2 * (q - var_ready_[a]);
       H_(a, a) += p2 + c.solver_damping + mu;
       lb_[a] = c.limit_gain * (var_lower_[a] - q);
@@ -180,7 +186,7 @@ const std::vector<double>& DiffIkArms::step(const double* q_motor) {
     if (qp_.solve(H_, g_, lb_, ub_, dq_) != BoxQp::Status::kSolved) {
       // Hold the last target: undo this call's partial steps.
       ++stats_.infeasible;
-      std::copy(q_call_.begin(), q_call_.end(), data_->qpos);
+      std::copy(q_call_.begin(), q_call_.end(), qpos_.begin());
       update_kinematics();
       break;
     }
@@ -189,12 +195,12 @@ const std::vector<double>& DiffIkArms::step(const double* q_motor) {
     if (c.max_step_rad > 0.0 && biggest > c.max_step_rad) dq_ *= c.max_step_rad / biggest;
     // mink integrates the step as a velocity dq/dt over dt: same arithmetic, same rounding.
     for (int a = 0; a < nv; ++a) qvel_[var_dof_[a]] = dq_[a] / dt;
-    mj_integratePos(model_, data_->qpos, qvel_.data(), dt);
+    mj_integratePos(model_, qpos_.data(), qvel_.data(), dt);
     for (int a = 0; a < nv; ++a) qvel_[var_dof_[a]] = 0.0;
-    update_kinematics();
+    update_arms();
     if (dq_.norm() < c.step_tol) break;
   }
-  for (size_t k = 0; k < arm_qadr_.size(); ++k) output_[k] = data_->qpos[arm_qadr_[k]];
+  for (size_t k = 0; k < arm_qadr_.size(); ++k) output_[k] = qpos_[arm_qadr_[k]];
   if (c.lowpass_tau_s > 0.0) {
     const double alpha = dt / (c.lowpass_tau_s + dt);
     for (size_t k = 0; k < output_.size(); ++k) filtered_[k] += alpha * (output_[k] - filtered_[k]);

@@ -15,8 +15,9 @@
 //
 // One head serves the robot, the sim and the evaluation: the composite whole-body controller
 // (controller/) runs it at the policy rate on the robot, EpisodeStepper runs it in evaluation
-// episodes so they call no Python per policy step. Its own mjData, allocated once; step() does
-// not allocate. Out-of-reach targets end on the reach boundary (the QP's bounded step and the
+// episodes so they call no Python per policy step. Kinematics are RigidTree's (poses alone, no
+// inertia): an iteration recomputes the arms' subtrees only, the frozen body is posed once a
+// call. Allocated once; step() does not allocate. Out-of-reach targets end on the reach boundary (the QP's bounded step and the
 // stall exit), never at NaN: a non-finite target is refused by set_targets().
 #pragma once
 
@@ -27,9 +28,9 @@
 
 #include "common/robot_config.hpp"  // ConfigError
 #include "ik/box_qp.hpp"
+#include "kinematics/rigid_tree.hpp"
 
 struct mjModel_;
-struct mjData_;
 
 namespace handoff {
 
@@ -95,11 +96,14 @@ class DiffIkArms {
 
  private:
   void set_frozen(const double* q_motor);
-  void update_kinematics();
+  void update_kinematics();  // the whole tree
+  void update_arms();        // the arms' subtrees, after only arm joints changed
   void world_errors(std::array<Eigen::Vector3d, 2>& e) const;
 
   const mjModel_* model_;
-  mjData_* data_ = nullptr;
+  RigidTree tree_;
+  std::vector<double> qpos_;                // the head's configuration, the model's layout
+  std::vector<int> arm_subtrees_;           // bodies whose subtrees hold every arm joint
   DiffIkConfig config_;
   std::vector<int> arm_motor_indices_, other_motor_indices_;
   std::vector<int> arm_qadr_;               // arm motor order

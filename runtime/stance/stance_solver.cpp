@@ -11,7 +11,6 @@
 namespace handoff {
 namespace {
 
-using RowMat3 = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
 
 bool finite(const double* v, int n) {
   for (int i = 0; i < n; ++i) {
@@ -40,9 +39,8 @@ void require(bool ok, const std::string& what) {
 
 StanceSolver::StanceSolver(const mjModel* model, const std::vector<std::string>& motor_joints,
                            const std::vector<double>& kp, const std::vector<double>& kd, const StanceConfig& config)
-    : model_(model), config_(config) {
+    : model_(model), tree_(model), measured_tree_(model), config_(config) {
   const StanceConfig& c = config_;
-  require(model_ != nullptr, "no model");
   require(static_cast<int>(motor_joints.size()) == kJoints, "need 29 motor joints");
   require(kp.size() == motor_joints.size() && kd.size() == motor_joints.size(), "need one kp and kd per joint");
   for (size_t i = 0; i < kp.size(); ++i) require(kp[i] > 0.0 && kd[i] >= 0.0, "training gains must be kp > 0, kd >= 0");
@@ -62,9 +60,8 @@ StanceSolver::StanceSolver(const mjModel* model, const std::vector<std::string>&
           "need max_iters >= 1, 0 < tolerance <= accept_tolerance, max_step > 0, 0 <= step_tolerance < max_step");
 
   require(model_->njnt > 0 && model_->jnt_type[0] == mjJNT_FREE, "model has no free root joint");
-  root_body_ = model_->jnt_bodyid[0];
-  root_qadr_ = model_->jnt_qposadr[0];
-  root_dadr_ = model_->jnt_dofadr[0];
+  root_body_ = tree_.root();
+  root_dadr_ = tree_.root_dof();
   for (int i = 0; i < kJoints; ++i) {
     const int j = mj_name2id(model_, mjOBJ_JOINT, motor_joints[i].c_str());
     require(j >= 0, "joint '" + motor_joints[i] + "' is not in the model");
@@ -82,6 +79,7 @@ StanceSolver::StanceSolver(const mjModel* model, const std::vector<std::string>&
     leg_[k] = motor_of(kLegJoints[k]);
     is_arm_[leg_[k]] = false;
     const int j = mj_name2id(model_, mjOBJ_JOINT, kLegJoints[k]);
+    leg_body_of_[k] = model_->jnt_bodyid[j];
     const bool limited = model_->jnt_limited[j] != 0;
     leg_lo_[k] = limited ? model_->jnt_range[2 * j] : -mjMAXVAL;
     leg_hi_[k] = limited ? model_->jnt_range[2 * j + 1] : mjMAXVAL;
@@ -126,58 +124,81 @@ StanceSolver::StanceSolver(const mjModel* model, const std::vector<std::string>&
   sole_local_ = Eigen::Vector3d(0.5 * (lo[0] + hi[0]), 0.0, sole_z);
   corners_local_ << lo[0], lo[1], sole_z, hi[0], lo[1], sole_z, hi[0], hi[1], sole_z, lo[0], hi[1], sole_z;
 
-  data_ = mj_makeData(model_);
-  require(data_ != nullptr, "mj_makeData failed");
-  mj_resetData(model_, data_);  // qvel stays zero: mj_rne then gives gravity only
+  // Each leg is the subtree of its first joint's body: its six joints, the foot at its end, no
+  // other motor joint (a Newton step recomputes the legs alone).
+  for (int side = 0; side < 2; ++side) {
+    const int first = leg_body_of_[6 * side];
+    require(tree_.parent(first) == root_body_, std::string(kLegJoints[6 * side]) + " does not hang from the root");
+    leg_body_[side] = first;
+    const auto inside = [&](int b) { return b >= first && b < tree_.subtree_end(first); };
+    require(inside(foot_body_[side]), std::string(feet[side]) + " is not below " + kLegJoints[6 * side]);
+    for (int i = 0; i < kJoints; ++i) {
+      const int b = model_->jnt_bodyid[mj_name2id(model_, mjOBJ_JOINT, motor_joints[i].c_str())];
+      const bool own = std::find(leg_.begin() + 6 * side, leg_.begin() + 6 * side + 6, i) != leg_.begin() + 6 * side + 6;
+      require(inside(b) == own, "the " + std::string(side == 0 ? "left" : "right") + " leg's subtree must hold its six joints alone");
+    }
+  }
+  for (int b = root_body_ + 1; b < tree_.subtree_end(root_body_); ++b) {
+    if (tree_.parent(b) == root_body_ && b != leg_body_[0] && b != leg_body_[1]) upper_subtrees_.push_back(b);
+  }
+  qpos_.assign(model_->qpos0, model_->qpos0 + model_->nq);
   jacp_.assign(3 * model_->nv, 0.0);
   jacr_.assign(3 * model_->nv, 0.0);
   jcom_.assign(3 * model_->nv, 0.0);
   qfrc_.assign(model_->nv, 0.0);
 }
 
-StanceSolver::~StanceSolver() {
-  if (data_ != nullptr) mj_deleteData(data_);
-}
+StanceSolver::~StanceSolver() = default;
 
 void StanceSolver::load_measured(const double* q_motor, const std::array<double, 4>& quat, Measured level) {
   // NaN compares unequal, so a non-finite pose is never taken for the loaded one.
   const bool same = measured_ != Measured::kNone && quat == measured_quat_ &&
                     std::equal(q_motor, q_motor + kJoints, measured_q_.begin());
   if (!same) {
-    double* qpos = data_->qpos + root_qadr_;
-    qpos[0] = qpos[1] = qpos[2] = 0.0;
-    const double n = std::sqrt(quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3]);
-    for (int a = 0; a < 4; ++a) qpos[3 + a] = quat[a] / n;
-    for (int i = 0; i < kJoints; ++i) data_->qpos[qadr_[i]] = q_motor[i];
-    mj_kinematics(model_, data_);
+    for (int i = 0; i < kJoints; ++i) qpos_[qadr_[i]] = q_motor[i];
+    measured_tree_.forward(Eigen::Vector3d::Zero(), quat_to_rotation(quat.data()), qpos_.data());
     std::copy(q_motor, q_motor + kJoints, measured_q_.begin());
     measured_quat_ = quat;
     measured_ = Measured::kKinematics;
   }
   if (level == Measured::kGravity && measured_ != Measured::kGravity) {
-    mj_comPos(model_, data_);
-    // qvel is zero and cvel never computed (zero): mj_rne gives the gravity force alone.
-    mj_rne(model_, data_, 0, qfrc_.data());
+    measured_tree_.subtree_com(root_body_);
+    measured_tree_.gravity_bias(qfrc_.data());
     measured_ = Measured::kGravity;
   }
 }
 
-void StanceSolver::set_stance_pose(double z, const Vector& x, const double* q_motor) {
-  double* qpos = data_->qpos + root_qadr_;
-  qpos[0] = x[0];
-  qpos[1] = x[1];
-  qpos[2] = z;
+void StanceSolver::load_upper_body(const double* q_motor) {
+  for (int i = 0; i < kJoints; ++i) qpos_[qadr_[i]] = q_motor[i];  // arms as measured
+  for (int k = 0; k < 3; ++k) qpos_[qadr_[waist_[k]]] = config_.waist_targets[k];
+  // Pelvis at the origin, unrotated: the moments are then pelvis-frame. The upper body is
+  // the pelvis itself and every subtree hanging from it but the legs.
+  tree_.set_root(Eigen::Vector3d::Zero(), Eigen::Matrix3d::Identity());
+  upper_mass_ = tree_.mass(root_body_);
+  upper_moment_ = upper_mass_ * tree_.com(root_body_);
+  for (int b : upper_subtrees_) {
+    tree_.forward_subtree(b, qpos_.data());
+    tree_.subtree_com(b);
+    upper_mass_ += tree_.subtree_mass(b);
+    upper_moment_ += tree_.subtree_mass(b) * tree_.subtree_com_of(b);
+  }
+}
+
+void StanceSolver::set_legs(double z, const Vector& x) {
   // Pelvis pitch about the stance frame's y axis only: roll = yaw = 0.
-  qpos[3] = std::cos(0.5 * x[14]);
-  qpos[4] = 0.0;
-  qpos[5] = std::sin(0.5 * x[14]);
-  qpos[6] = 0.0;
-  for (int i = 0; i < kJoints; ++i) data_->qpos[qadr_[i]] = q_motor[i];  // arms as measured
-  for (int k = 0; k < 12; ++k) data_->qpos[qadr_[leg_[k]]] = x[2 + k];
-  for (int k = 0; k < 3; ++k) data_->qpos[qadr_[waist_[k]]] = config_.waist_targets[k];
-  measured_ = Measured::kNone;
-  mj_kinematics(model_, data_);
-  mj_comPos(model_, data_);  // subtree_com, cdof for the Jacobians
+  Eigen::Matrix3d R;
+  const double c = std::cos(x[14]), s = std::sin(x[14]);
+  R << c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c;
+  const Eigen::Vector3d p(x[0], x[1], z);
+  for (int k = 0; k < 12; ++k) qpos_[qadr_[leg_[k]]] = x[2 + k];
+  tree_.set_root(p, R);
+  Eigen::Vector3d moment = upper_mass_ * p + R * upper_moment_;
+  for (int b : leg_body_) {
+    tree_.forward_subtree(b, qpos_.data());
+    tree_.subtree_com(b);
+    moment += tree_.subtree_mass(b) * tree_.subtree_com_of(b);
+  }
+  com_ = moment / tree_.subtree_mass(root_body_);
 }
 
 void StanceSolver::reset(const double* q_motor, const std::array<double, 4>& quat) {
@@ -190,8 +211,8 @@ void StanceSolver::reset(const double* q_motor, const std::array<double, 4>& qua
   std::array<Eigen::Vector3d, 2> p;
   std::array<double, 2> yaw{};
   for (int k = 0; k < 2; ++k) {
-    const Eigen::Map<const RowMat3> R(data_->xmat + 9 * foot_body_[k]);
-    p[k] = Eigen::Map<const Eigen::Vector3d>(data_->xpos + 3 * foot_body_[k]) + R * sole_local_;
+    const Eigen::Matrix3d& R = measured_tree_.rot(foot_body_[k]);
+    p[k] = measured_tree_.pos(foot_body_[k]) + R * sole_local_;
     yaw[k] = std::atan2(R(1, 0), R(0, 0));
   }
   // Stance frame: floor under the midpoint of the sole centres, x along the mean heading.
@@ -219,17 +240,23 @@ void StanceSolver::reset(const double* q_motor, const std::array<double, 4>& qua
 void StanceSolver::stance_kinematics(double z, const Vector& x, const double* q_motor,
                                      std::array<Eigen::Vector3d, 2>* sole, std::array<Eigen::Matrix3d, 2>* rot,
                                      Eigen::Vector3d* com) {
-  set_stance_pose(z, x, q_motor);
+  load_upper_body(q_motor);
+  set_legs(z, x);
   for (int k = 0; k < 2; ++k) {
-    const Eigen::Map<const RowMat3> R(data_->xmat + 9 * foot_body_[k]);
+    const Eigen::Matrix3d& R = tree_.rot(foot_body_[k]);
     (*rot)[k] = R;
-    (*sole)[k] = Eigen::Map<const Eigen::Vector3d>(data_->xpos + 3 * foot_body_[k]) + R * sole_local_;
+    (*sole)[k] = tree_.pos(foot_body_[k]) + R * sole_local_;
   }
-  *com = Eigen::Map<const Eigen::Vector3d>(data_->subtree_com + 3 * root_body_);
+  *com = com_;
 }
 
 void StanceSolver::residual(double z, const Vector& x, const double* q_motor, bool lean, Vector* r, Matrix* J) {
-  set_stance_pose(z, x, q_motor);
+  load_upper_body(q_motor);
+  evaluate(z, x, lean, r, J);
+}
+
+void StanceSolver::evaluate(double z, const Vector& x, bool lean, Vector* r, Matrix* J) {
+  set_legs(z, x);
   const int nv = model_->nv;
   // Column c of J is the velocity DoF of unknown c: pelvis x, y (free joint, world frame),
   // the leg hinges, pelvis pitch (free joint angular y, body frame = stance y while roll and
@@ -242,9 +269,9 @@ void StanceSolver::residual(double z, const Vector& x, const double* q_motor, bo
   J->setZero();
   for (int k = 0; k < 2; ++k) {
     const int b = foot_body_[k];
-    const Eigen::Map<const RowMat3> R(data_->xmat + 9 * b);
-    const Eigen::Vector3d p = Eigen::Map<const Eigen::Vector3d>(data_->xpos + 3 * b) + R * sole_local_;
-    mj_jac(model_, data_, jacp_.data(), jacr_.data(), p.data(), b);
+    const Eigen::Matrix3d& R = tree_.rot(b);
+    const Eigen::Vector3d p = tree_.pos(b) + R * sole_local_;
+    tree_.jacobian(b, p, jacp_.data(), jacr_.data());
     const Eigen::Matrix3d E = R * foot_R_[k].transpose();
     r->segment<3>(6 * k) = p - foot_p_[k];
     (*r)[6 * k + 3] = 0.5 * (E(2, 1) - E(1, 2));
@@ -259,10 +286,21 @@ void StanceSolver::residual(double z, const Vector& x, const double* q_motor, bo
       J->block<3, 1>(6 * k + 3, c) = D * w;
     }
   }
-  mj_jacSubtreeCom(model_, data_, jcom_.data(), root_body_);
+  // CoM rows: the pelvis moves everything; a leg joint moves its subtree's share of the mass.
+  const double total = tree_.subtree_mass(root_body_);
+  const Eigen::Vector3d pitch_axis = tree_.rot(root_body_).col(1);
+  const Eigen::Vector3d pitch = pitch_axis.cross(com_ - tree_.pos(root_body_));
   for (int a = 0; a < 2; ++a) {
-    (*r)[12 + a] = data_->subtree_com[3 * root_body_ + a] - com_target_[a];
-    for (int c = 0; c < kUnknowns; ++c) (*J)(12 + a, c) = jcom_[a * nv + col_dof[c]];
+    (*r)[12 + a] = com_[a] - com_target_[a];
+    (*J)(12 + a, a) = 1.0;
+    (*J)(12 + a, 14) = pitch[a];
+  }
+  for (int k = 0; k < 12; ++k) {
+    const int b = leg_body_of_[k];
+    const Eigen::Vector3d v =
+        (tree_.subtree_mass(b) / total) * tree_.axis(b).cross(tree_.subtree_com_of(b) - tree_.anchor(b));
+    (*J)(12, 2 + k) = v[0];
+    (*J)(13, 2 + k) = v[1];
   }
   if (lean) {
     (*r)[14] = 0.5 * (x[2 + 4] + x[2 + 10]) - config_.ankle_pitch_min;
@@ -286,13 +324,14 @@ bool StanceSolver::can_reuse(const double* q_motor) const {
 bool StanceSolver::newton(double z, const double* q_motor, bool lean) {
   const StanceConfig& c = config_;
   double worst = std::numeric_limits<double>::infinity();
+  load_upper_body(q_motor);
   for (int it = 0; it <= c.max_iters; ++it) {
-    residual(z, x_, q_motor, lean, &r_, &J_);
+    evaluate(z, x_, lean, &r_, &J_);
     worst = r_.cwiseAbs().maxCoeff();
     if (!std::isfinite(worst) || worst < c.tolerance || it == c.max_iters) break;
     // Levenberg-Marquardt with a tiny damping: the system is square and well conditioned
     // in the range (knees bent); the damping only guards a straight-knee singularity.
-    H_.noalias() = J_.transpose() * J_;
+    H_.noalias() = J_.transpose().lazyProduct(J_);
     H_.diagonal().array() += 1e-10 + 1e-3 * worst * worst;
     ldlt_.compute(H_);
     Vector dx = -ldlt_.solve(J_.transpose() * r_);
@@ -315,9 +354,8 @@ void StanceSolver::measured_dynamics(const double* q_motor, const std::array<dou
   load_measured(q_motor, quat, Measured::kGravity);
   for (int k = 0; k < 2; ++k) {
     const int b = foot_body_[k];
-    const Eigen::Map<const RowMat3> R(data_->xmat + 9 * b);
-    const Eigen::Vector3d p = Eigen::Map<const Eigen::Vector3d>(data_->xpos + 3 * b) + R * sole_local_;
-    mj_jac(model_, data_, jacp_.data(), jacr_.data(), p.data(), b);
+    const Eigen::Vector3d p = measured_tree_.pos(b) + measured_tree_.rot(b) * sole_local_;
+    measured_tree_.jacobian(b, p, jacp_.data(), jacr_.data());
     for (int a = 0; a < 3; ++a) {
       for (int c = 0; c < 6; ++c) {
         jf_b_(6 * k + a, c) = jacp_[a * nv + root_dadr_ + c];
@@ -329,12 +367,12 @@ void StanceSolver::measured_dynamics(const double* q_motor, const std::array<dou
       }
     }
   }
-  mj_jacSubtreeCom(model_, data_, jcom_.data(), root_body_);
+  measured_tree_.com_jacobian(jcom_.data());
   for (int a = 0; a < 3; ++a) {
     for (int c = 0; c < 6; ++c) jc_b_(a, c) = jcom_[a * nv + root_dadr_ + c];
     for (int i = 0; i < kJoints; ++i) jc_j_(a, i) = jcom_[a * nv + dadr_[i]];
   }
-  llt_.compute(jf_b_.transpose() * jf_b_);
+  llt_.compute(jf_b_.transpose().lazyProduct(jf_b_));
   // Base rows of the static balance g = S^T tau + J_f^T f: the least-norm foot wrenches
   // that carry the robot's weight; the joint rows give the torques.
   Eigen::Matrix<double, 6, 1> g_b;
@@ -343,8 +381,8 @@ void StanceSolver::measured_dynamics(const double* q_motor, const std::array<dou
   const Eigen::Matrix<double, kJoints, 1> tau_f = jf_j_.transpose() * f;
   for (int i = 0; i < kJoints; ++i) tau_gravity[i] = qfrc_[dadr_[i]] - tau_f[i];
   // Feet fixed: J_f,b v_b + J_f,j dq = 0 (least squares) -> v_b = -(J_f,b^T J_f,b)^-1 J_f,b^T J_f,j dq.
-  const Eigen::Matrix<double, 6, kJoints> base_map = llt_.solve(jf_b_.transpose() * jf_j_);
-  if (jcc != nullptr) jcc->noalias() = jc_j_ - jc_b_ * base_map;
+  const Eigen::Matrix<double, 6, kJoints> base_map = llt_.solve(jf_b_.transpose().lazyProduct(jf_j_));
+  if (jcc != nullptr) jcc->noalias() = jc_j_ - jc_b_.lazyProduct(base_map);
   if (v_base != nullptr && dq_motor != nullptr) {
     const Eigen::Map<const Eigen::Matrix<double, kJoints, 1>> dq(dq_motor);
     v_base->noalias() = -base_map * dq;
@@ -433,8 +471,8 @@ double StanceSolver::pelvis_height(const double* q_motor, const std::array<doubl
   load_measured(q_motor, quat, Measured::kKinematics);
   double lowest = std::numeric_limits<double>::infinity();
   for (int k = 0; k < 2; ++k) {
-    const Eigen::Map<const RowMat3> R(data_->xmat + 9 * foot_body_[k]);
-    const double z0 = data_->xpos[3 * foot_body_[k] + 2];
+    const Eigen::Matrix3d& R = measured_tree_.rot(foot_body_[k]);
+    const double z0 = measured_tree_.pos(foot_body_[k])[2];
     for (int c = 0; c < 4; ++c) lowest = std::min(lowest, z0 + R.row(2).dot(corners_local_.row(c)));
   }
   return -lowest;  // the pelvis origin is at height 0 here

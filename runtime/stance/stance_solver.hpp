@@ -16,7 +16,9 @@
 // the hips go back, the CoM stays over the feet. Damped Newton on the 15x15 system with
 // analytic Jacobians (mj_jac / mj_jacSubtreeCom on a private mjData, rotation error
 // 0.5 vee(E - E^T), E = R R_target^T, whose exact derivative is 0.5 (tr E I - E) J_rot),
-// warm-started from the previous solution.
+// warm-started from the previous solution. The kinematics are RigidTree's: the upper body
+// (waist at its targets, arms as measured) is one rigid mass in the pelvis frame for a whole
+// solve, so a Newton step recomputes the two legs alone.
 //
 // Balance (policy rate, through tau_ff; no 500 Hz part). Standing without stepping is an
 // inverted pendulum on the ankles: the open-loop PD at the training gains falls. tau_ff =
@@ -42,8 +44,9 @@
 
 #include <Eigen/Dense>
 
+#include "kinematics/rigid_tree.hpp"
+
 struct mjModel_;
-struct mjData_;
 
 namespace handoff {
 
@@ -180,24 +183,37 @@ class StanceSolver {
   const Eigen::Vector3d& sole_centre_local() const { return sole_local_; }
 
  private:
-  // What data_ holds for the measured pose (measured_q_, measured_quat_).
+  // What measured_tree_ holds for the measured pose (measured_q_, measured_quat_).
   enum class Measured { kNone, kKinematics, kGravity };
   // Loads the measured pose (root at the origin) and evaluates it up to `level` (kinematics;
-  // or com positions + the gravity in qfrc_), skipping what data_ already holds for it.
+  // or subtree CoMs + the gravity in qfrc_), skipping what measured_tree_ already holds for it.
   void load_measured(const double* q_motor, const std::array<double, 4>& quat_wxyz, Measured level);
-  void set_stance_pose(double z, const Vector& x, const double* q_motor);
+  // The upper body for a solve: waist at its targets, arms from q_motor, its mass moment in
+  // the pelvis frame.
+  void load_upper_body(const double* q_motor);
+  // The legs at unknowns x with the pelvis at height z; the whole-body CoM into com_.
+  void set_legs(double z, const Vector& x);
+  void evaluate(double z, const Vector& x, bool lean, Vector* r, Matrix* J);
   bool newton(double z, const double* q_motor, bool lean);
   bool can_reuse(const double* q_motor) const;
 
   const mjModel_* model_;
-  mjData_* data_ = nullptr;
+  RigidTree tree_;           // the stance pose, for the Newton steps
+  RigidTree measured_tree_;  // the measured pose, shared by the height, balance and gravity
   StanceConfig config_;
   std::array<int, kJoints> qadr_{}, dadr_{};
   std::array<int, 12> leg_{};
   std::array<int, 3> waist_{};
   std::array<bool, kJoints> is_arm_{};
   std::array<int, 2> foot_body_{};
-  int root_body_ = 1, root_qadr_ = 0, root_dadr_ = 0;
+  int root_body_ = 1, root_dadr_ = 0;
+  std::array<int, 2> leg_body_{};  // first body of each leg (its subtree is the leg)
+  std::vector<int> upper_subtrees_;  // the root's other children: torso, payload
+  std::array<int, 12> leg_body_of_{};  // the body each leg joint moves, unknowns' order
+  std::vector<double> qpos_;  // the model's layout, read by tree_
+  double upper_mass_ = 0.0;
+  Eigen::Vector3d upper_moment_ = Eigen::Vector3d::Zero();  // sum m c, pelvis frame
+  Eigen::Vector3d com_ = Eigen::Vector3d::Zero();
   std::array<double, kJoints> kp_{}, kd_{};
   std::array<double, 12> leg_lo_{}, leg_hi_{};
   Eigen::Vector3d sole_local_ = Eigen::Vector3d::Zero();
@@ -219,7 +235,7 @@ class StanceSolver {
   std::array<double, kJoints> measured_q_{};
   std::array<double, 4> measured_quat_{};
 
-  // Work buffers (MuJoCo's row-major 3 x nv; qfrc nv).
+  // Work buffers (row-major 3 x nv as MuJoCo's Jacobians; qfrc nv).
   std::vector<double> jacp_, jacr_, jcom_, qfrc_;
   Vector r_;
   Matrix J_, H_;

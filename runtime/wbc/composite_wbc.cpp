@@ -32,8 +32,9 @@ const char* to_string(WbcHold hold) {
 CompositeWbc::CompositeWbc() = default;
 
 CompositeWbc::~CompositeWbc() {
-  ik_.reset();  // borrows the model
-  if (data_ != nullptr) mj_deleteData(data_);
+  ik_.reset();  // these borrow the model
+  stance_.reset();
+  gravity_tree_.reset();
   if (model_ != nullptr) mj_deleteModel(model_);
 }
 
@@ -43,12 +44,14 @@ void CompositeWbc::configure(const RobotConfig& robot, const PolicyContract& con
   mjModel* model = load_robot_model(robot);  // with the payload the robot carries (grippers, compute)
   if (model_ != nullptr) {
     ik_.reset();
-    if (data_ != nullptr) mj_deleteData(data_);
+    stance_.reset();
+    gravity_tree_.reset();
     mj_deleteModel(model_);
   }
   model_ = model;
-  data_ = mj_makeData(model_);
-  if (data_ == nullptr) throw ContractError(contract.source_path + ": mj_makeData failed");
+  gravity_tree_ = std::make_unique<RigidTree>(model_);
+  gravity_qpos_.assign(model_->qpos0, model_->qpos0 + model_->nq);
+  gravity_qfrc_.assign(model_->nv, 0.0);
   joint_qadr_.assign(robot.num_joints(), 0);
   joint_dofadr_.assign(robot.num_joints(), 0);
   for (int i = 0; i < robot.num_joints(); ++i) {
@@ -56,11 +59,6 @@ void CompositeWbc::configure(const RobotConfig& robot, const PolicyContract& con
     if (j < 0) throw ContractError(contract.source_path + ": joint '" + robot.joints[i].name + "' is not in " + path);
     joint_qadr_[i] = model_->jnt_qposadr[j];
     joint_dofadr_[i] = model_->jnt_dofadr[j];
-  }
-  const int root = mj_name2id(model_, mjOBJ_BODY, spec.arms.root_body.c_str());
-  root_qadr_ = -1;
-  if (root >= 0 && model_->body_jntnum[root] > 0 && model_->jnt_type[model_->body_jntadr[root]] == mjJNT_FREE) {
-    root_qadr_ = model_->jnt_qposadr[model_->body_jntadr[root]];
   }
 
   const int n = robot.num_joints();
@@ -266,23 +264,13 @@ void CompositeWbc::compose(const RobotState& state, const CommandVector& command
   std::copy(arm_kp_.begin(), arm_kp_.end(), kp);
   std::copy(arm_kd_.begin(), arm_kd_.end(), kd);
   std::fill(tau_ff, tau_ff + contract_kp_.size(), 0.0);
-  if (!stance_ || status_.mode == WbcMode::kLocomotion) {
-    if (spec_.arms.gravity_feedforward) gravity_torques(state, tau_ff);
-    return;
-  }
+  if (spec_.arms.gravity_feedforward) arm_gravity(state, tau_ff);
+  if (!stance_ || status_.mode == WbcMode::kLocomotion) return;
   // On a failed solve the previous solution, gains and feed-forward stay (never zeroed).
   const bool solved = stance_->solve(status_.height_target, q_measured_.data(), dq_measured_.data(),
                                      state.imu.quat_wxyz, state.imu.gyro, stance_q_.data(), stance_kp_.data(),
                                      stance_kd_.data(), stance_ff_.data());
   if (!solved) ++status_.stance_failures;
-  if (spec_.arms.gravity_feedforward) {
-    // The stance has just evaluated the same measured pose: its gravity serves the arms too.
-    if (stance_->measured_gravity(q_measured_.data(), state.imu.quat_wxyz, gravity_.data())) {
-      for (int m : arm_motors_) tau_ff[m] = gravity_[m];
-    } else {
-      gravity_torques(state, tau_ff);
-    }
-  }
   const double w = status_.blend;
   for (int m : body_motors_) {
     targets[m] = std::clamp((1.0 - w) * targets[m] + w * stance_q_[m], soft_lo_[m], soft_hi_[m]);
@@ -292,24 +280,29 @@ void CompositeWbc::compose(const RobotState& state, const CommandVector& command
   }
 }
 
-void CompositeWbc::gravity_torques(const RobotState& state, double* tau_ff) {
-  // Static gravity torques at the measured configuration: the root oriented as the IMU
-  // says (the G1's IMU sits in the pelvis), zero velocities, so mj_rne gives gravity only.
-  std::copy(model_->qpos0, model_->qpos0 + model_->nq, data_->qpos);
-  if (root_qadr_ >= 0) {
-    const std::array<double, 4>& quat = state.imu.quat_wxyz;
-    const double norm = std::sqrt(quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3]);
-    if (std::isfinite(norm) && norm > 0.5) {
-      for (int k = 0; k < 4; ++k) data_->qpos[root_qadr_ + 3 + k] = quat[k] / norm;
-    }
+void CompositeWbc::arm_gravity(const RobotState& state, double* tau_ff) {
+  // begin_step() has posed the measured configuration for the stance's height check: its
+  // gravity is the same and costs no second pass.
+  if (stance_ && stance_->measured_gravity(q_measured_.data(), state.imu.quat_wxyz, gravity_.data())) {
+    for (int m : arm_motors_) tau_ff[m] = gravity_[m];
+  } else {
+    gravity_torques(state, tau_ff);
   }
-  for (size_t i = 0; i < joint_qadr_.size(); ++i) data_->qpos[joint_qadr_[i]] = q_measured_[i];
-  mju_zero(data_->qvel, model_->nv);
-  mj_kinematics(model_, data_);
-  mj_comPos(model_, data_);
-  mj_rne(model_, data_, 0, data_->qfrc_bias);
+}
+
+void CompositeWbc::gravity_torques(const RobotState& state, double* tau_ff) {
+  // Static gravity torques at the measured configuration, the root oriented as the IMU says
+  // (the G1's IMU sits in the pelvis; upright when the reading is unusable).
+  const std::array<double, 4>& quat = state.imu.quat_wxyz;
+  const double norm = std::sqrt(quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3]);
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  if (std::isfinite(norm) && norm > 0.5) R = quat_to_rotation(quat.data());
+  for (size_t i = 0; i < joint_qadr_.size(); ++i) gravity_qpos_[joint_qadr_[i]] = q_measured_[i];
+  gravity_tree_->forward(Eigen::Vector3d::Zero(), R, gravity_qpos_.data());
+  gravity_tree_->subtree_com(gravity_tree_->root());
+  gravity_tree_->gravity_bias(gravity_qfrc_.data());
   for (int m : arm_motors_) {
-    const double tau = data_->qfrc_bias[joint_dofadr_[m]];
+    const double tau = gravity_qfrc_[joint_dofadr_[m]];
     tau_ff[m] = std::isfinite(tau) ? tau : 0.0;
   }
 }

@@ -29,10 +29,10 @@
 #include "common/robot_config.hpp"
 #include "common/types.hpp"
 #include "ik/diff_ik_arms.hpp"
+#include "kinematics/rigid_tree.hpp"
 #include "wbc/wbc_spec.hpp"
 
 struct mjModel_;
-struct mjData_;
 
 namespace handoff {
 
@@ -95,9 +95,9 @@ class CompositeWbc {
   bool configured_ = false;
   mjModel_* model_ = nullptr;
   std::unique_ptr<DiffIkArms> ik_;
-  mjData_* data_ = nullptr;            // the measured configuration (gravity feed-forward)
+  std::unique_ptr<RigidTree> gravity_tree_;  // the measured configuration (gravity feed-forward)
+  std::vector<double> gravity_qpos_, gravity_qfrc_;
   std::vector<int> joint_qadr_, joint_dofadr_;  // motor order
-  int root_qadr_ = -1;
   std::vector<int> arm_motors_, masked_motors_;
   std::vector<int> masked_policy_;     // masked joints' policy indices (last_action)
   std::vector<double> default_pose_;   // motor order
@@ -118,6 +118,8 @@ class CompositeWbc {
   double entry_height_ = 0.0;          // m, measured at stance entry
   double nominal_height_ = 0.76;       // m, the contract's hold height
 
+  // Arm gravity torques at the measured configuration into tau_ff (arm motors only).
+  void arm_gravity(const RobotState& state, double* tau_ff);
   void gravity_torques(const RobotState& state, double* tau_ff);
   void measure(const RobotState& state);
   double blend_weight() const;

@@ -1,0 +1,91 @@
+// Kinematics of a floating-base tree of hinge joints (the robot below its free root), with
+// MuJoCo's conventions: body poses, joint anchors and axes, subtree centres of mass, point and
+// CoM Jacobians in MuJoCo's column layout, and the static gravity force (mj_rne at zero
+// velocity). It exists for solvers that evaluate a pose several times a tick: one mj_kinematics
+// + mj_comPos pass costs ~2.3 us on the G1 because it computes every body's inertia and motion
+// subspace; this computes the poses alone (~0.5 us), and a subtree alone when only that part
+// moved (the legs in a stance Newton step).
+//
+// Conventions, as MuJoCo's: a hinge rotates by qpos - qpos0 about its axis through its anchor;
+// the free root's velocity DoFs are translation in the world frame, then rotation about the
+// root body's own axes. Bodies are in MuJoCo's order (parents before children, each subtree a
+// contiguous range). Bodies outside the root's subtree (the floor, task objects) are ignored.
+//
+// Allocated in the constructor; nothing after allocates.
+#pragma once
+
+#include <vector>
+
+#include <Eigen/Dense>
+
+struct mjModel_;
+
+namespace handoff {
+
+// Rotation matrix of the quaternion (w, x, y, z), normalized first (a non-zero norm expected).
+Eigen::Matrix3d quat_to_rotation(const double* wxyz);
+
+class RigidTree {
+ public:
+  // The tree below the free joint `model->jnt 0`'s body. Throws ConfigError when the root is
+  // not a free joint, a body below it has a joint other than one hinge, or a body
+  // compensates gravity (body_gravcomp: the static force would differ from MuJoCo's).
+  explicit RigidTree(const mjModel_* model);
+
+  int root() const { return root_; }
+  int nv() const { return nv_; }
+  int root_dof() const { return root_dof_; }
+  // One past the last body of b's subtree.
+  int subtree_end(int b) const { return end_[b]; }
+  double mass(int b) const { return mass_[b]; }
+  double subtree_mass(int b) const { return subtree_mass_[b]; }
+  int dof(int b) const { return dof_[b]; }  // the body's hinge DoF, -1 without one
+  int parent(int b) const { return parent_[b]; }
+
+  // Every body of the tree: root at position p, rotation R; hinge angles from qpos (the
+  // model's layout; only the tree's hinge slots are read).
+  void forward(const Eigen::Vector3d& p, const Eigen::Matrix3d& R, const double* qpos);
+  // Moves the root alone; its subtrees keep their poses until forward_subtree().
+  void set_root(const Eigen::Vector3d& p, const Eigen::Matrix3d& R);
+  // Bodies of b's subtree, from the current pose of b's parent.
+  void forward_subtree(int b, const double* qpos);
+  // Subtree centres of mass of b's subtree (every body of it), from the current poses.
+  void subtree_com(int b);
+
+  const Eigen::Vector3d& pos(int b) const { return xpos_[b]; }
+  const Eigen::Matrix3d& rot(int b) const { return xmat_[b]; }
+  const Eigen::Vector3d& com(int b) const { return xipos_[b]; }  // the body's own centre of mass
+  const Eigen::Vector3d& subtree_com_of(int b) const { return com_sub_[b]; }
+  const Eigen::Vector3d& anchor(int b) const { return anchor_[b]; }  // hinge bodies
+  const Eigen::Vector3d& axis(int b) const { return axis_[b]; }      // hinge bodies, world
+
+  // Translational and rotational Jacobians (row-major 3 x nv, as mj_jac; either may be null)
+  // of a world point moving with body b.
+  void jacobian(int b, const Eigen::Vector3d& point, double* jacp, double* jacr) const;
+  // Jacobian of the tree's centre of mass (row-major 3 x nv, as mj_jacSubtreeCom of the root);
+  // needs subtree_com(root()).
+  void com_jacobian(double* jacp) const;
+  // Generalized force of gravity as MuJoCo's bias at zero velocity (qfrc_bias, nv; DoFs
+  // outside the tree untouched); needs subtree_com(root()).
+  void gravity_bias(double* qfrc) const;
+
+ private:
+  void forward_body(int b, const double* qpos);
+
+  int root_ = 1, root_dof_ = 0, nv_ = 0;
+  Eigen::Vector3d gravity_ = Eigen::Vector3d::Zero();
+  std::vector<int> parent_, end_, dof_, qadr_;
+  std::vector<double> mass_, subtree_mass_, q0_;
+  std::vector<Eigen::Vector3d> body_pos_, body_ipos_, jnt_pos_;
+  std::vector<Eigen::Matrix3d> body_rot_;
+  // A hinge body's rotation in its parent, body_rot Rot(axis, q) = P + cos q C + sin q S
+  // (Rodrigues, with P = B a a^T, C = B - P, S = B [a]x), and B a, B jnt_pos: a pose costs one
+  // sincos and two 3x3 products per body.
+  std::vector<Eigen::Matrix3d> rot_p_, rot_c_, rot_s_;
+  std::vector<Eigen::Vector3d> axis_local_, anchor_local_;
+  std::vector<char> offset_;  // the hinge's anchor is off the body origin
+  std::vector<Eigen::Vector3d> xpos_, xipos_, anchor_, axis_, com_sub_;
+  std::vector<Eigen::Matrix3d> xmat_;
+};
+
+}  // namespace handoff
