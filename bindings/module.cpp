@@ -21,6 +21,7 @@ void bind_cop_filter(py::module_& m);  // bind_cop_filter.cpp
 void bind_sim(py::module_& m);         // bind_sim.cpp
 void bind_diff_ik(py::module_& m);     // bind_diff_ik.cpp (after bind_sim: extends EpisodeStepper)
 void bind_collector(py::module_& m);   // bind_collector.cpp
+void bind_runtime_file(py::module_& m);  // bind_runtime_file.cpp
 
 namespace {
 
@@ -79,8 +80,10 @@ PYBIND11_MODULE(_runtime, m) {
       py::arg("name"), "The C++ library's log level in this process (default warning).");
 
   // pybind11 tries translators newest first, so the base goes first and the Python
-  // ContractError subclasses ConfigError, as in C++.
-  auto config_error = py::register_exception<ConfigError>(m, "ConfigError");
+  // ContractError subclasses ConfigError, as in C++. The base is the tooling's own
+  // ConfigError, so a bad file read here is caught and reported like any other.
+  auto config_error = py::register_exception<ConfigError>(
+      m, "ConfigError", py::module_::import("handoff_tools.errors").attr("ConfigError"));
   py::register_exception<ContractError>(m, "ContractError", config_error.ptr());
 
   py::enum_<SafetyMode>(m, "SafetyMode")
@@ -126,7 +129,6 @@ PYBIND11_MODULE(_runtime, m) {
 
   py::class_<ControllerConfig>(m, "ControllerConfig")
       .def(py::init<>())
-      .def_static("load", &ControllerConfig::load, py::arg("yaml_path"))
       .def_readwrite("tracker_rate_hz", &ControllerConfig::tracker_rate_hz)
       .def_readwrite("command_timeout_s", &ControllerConfig::command_timeout_s)
       .def_readwrite("command_decay_s", &ControllerConfig::command_decay_s)
@@ -283,6 +285,7 @@ PYBIND11_MODULE(_runtime, m) {
           },
           py::arg("state"), py::arg("command"), py::arg("last_action"));
   bind_cop_filter(m);
+  bind_runtime_file(m);
   bind_sim(m);
   bind_diff_ik(m);
   bind_collector(m);

@@ -1,7 +1,7 @@
 # The runtime library: command -> observation -> policy -> action -> tracker, with the
 # safety state machine beside it and the controller composing them. One folder per
 # stage; every .cpp in those folders belongs to the library.
-set(HANDOFF_RUNTIME_STAGES common contract command observation policy action filter ik kinematics wbc stance tracker safety controller loop transport)
+set(HANDOFF_RUNTIME_STAGES common contract command observation policy action filter ik kinematics wbc stance tracker safety controller loop transport runtime_file)
 set(_runtime_sources "")
 foreach(stage IN LISTS HANDOFF_RUNTIME_STAGES)
   file(GLOB_RECURSE _stage_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/${stage}/*.cpp")
@@ -26,8 +26,11 @@ add_dependencies(handoff_lcm_types handoff_lcm_gen)
 target_include_directories(handoff_lcm_types INTERFACE "${HANDOFF_LCM_CPP_DIR}")
 target_link_libraries(handoff_lcm_types INTERFACE lcm::lcm)
 
+# Without Cyclone the DDS link is left out, but not its settings: every build validates
+# the runtime YAML's transport.dds alike (dds_config.cpp needs no DDS headers).
 if(NOT HANDOFF_WITH_DDS)
   list(FILTER _runtime_sources EXCLUDE REGEX ".*/transport/dds/.*")
+  list(APPEND _runtime_sources "${CMAKE_CURRENT_SOURCE_DIR}/transport/dds/dds_config.cpp")
 endif()
 
 add_library(handoff_runtime STATIC ${_runtime_sources})

@@ -141,7 +141,7 @@ def cmd_policy_inspect(args: argparse.Namespace) -> int:
 
         try:
             rt.Controller().configure(rt.RobotConfig.load(str(args.robot)), rt.PolicyContract.load(str(
-                resolve_policy(args.policy))), rt.ControllerConfig.load(str(DEFAULT_RUNTIME_CONFIG)))
+                resolve_policy(args.policy))), rt.RuntimeFile.load(str(DEFAULT_RUNTIME_CONFIG)).controller)
         except rt.ConfigError as exc:
             print(f"INVALID: {exc}", file=sys.stderr)
             return 1

@@ -16,13 +16,13 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 
 #include "common/command_line.hpp"
 #include "common/robot_config.hpp"
 #include "common/version.hpp"
 #include "contract/policy_contract.hpp"
 #include "controller/controller.hpp"
-#include "runtime_file.hpp"
 #include "runtime_loop.hpp"
 #include "service.hpp"
 #include "common/log.hpp"
@@ -91,13 +91,12 @@ bool parse_args(int argc, char** argv, Options* options) {
 
 
 // The controller, configured from the files; returns the exit code on failure.
-int configure(const Options& options, const handoff::app::RuntimeFile& file, handoff::Controller* controller) {
+int configure(const Options& options, const handoff::RuntimeFile& file, handoff::Controller* controller) {
   try {
     const handoff::RobotConfig robot = handoff::RobotConfig::load(options.robot_path.value_or(file.robot_path));
     const handoff::PolicyContract contract =
         handoff::PolicyContract::load(options.policy_path.value_or(file.policy_path));
-    const handoff::ControllerConfig config = handoff::ControllerConfig::load(options.config_path);
-    controller->configure(robot, contract, config);
+    controller->configure(robot, contract, file.controller);
   } catch (const handoff::ContractError& e) {
     HLOG_ERR("policy contract error: %s", e.what());
     return 2;
@@ -121,30 +120,25 @@ struct Links {
 };
 
 // Opens the links; returns the exit code on failure.
-int open_links(const Options& options, const handoff::app::RuntimeFile& file,
-               const handoff::lcm_transport::LcmTopics& topics, const handoff::Controller& controller, bool lockstep,
-               Links* links) {
+int open_links(const Options& options, const handoff::RuntimeFile& file, const handoff::Controller& controller,
+               bool lockstep, Links* links) {
   const int num_joints = controller.robot().num_joints();
   try {
-    links->lcm = std::make_unique<LcmLink>(options.lcm_url.value_or(file.lcm_url), topics,
+    links->lcm = std::make_unique<LcmLink>(options.lcm_url.value_or(file.transport.url), file.topics,
                                            handoff::lcm_transport::LinkRole::kController, num_joints);
   } catch (const std::exception& e) {
     HLOG_ERR("%s", e.what());
     return 1;
   }
 #if HANDOFF_WITH_DDS
-  if (file.transport_kind == "dds") {
+  if (file.transport.kind == "dds") {
     using handoff::dds_transport::DdsError;
     try {
-      const auto dds_config = handoff::dds_transport::DdsConfig::load(options.config_path);
       links->dds = std::make_unique<handoff::dds_transport::DdsLink>(
-          dds_config, handoff::dds_transport::DdsRole::kController, num_joints);
+          file.transport.dds, handoff::dds_transport::DdsRole::kController, num_joints);
       // Nothing is published before the robot is found, is the configured variant and
       // has no other controller.
       links->dds->start_controller([](const std::string& line) { HLOG_INFO("dds: %s", line.c_str()); });
-    } catch (const handoff::ConfigError& e) {
-      HLOG_ERR("configuration error: %s", e.what());
-      return 2;
     } catch (const DdsError& e) {
       HLOG_ERR("DDS: %s", e.what());
       return e.kind() == DdsError::Kind::kRefused ? 2 : 1;
@@ -176,14 +170,13 @@ int main(int argc, char** argv) {
   // SIGHUP's default action would kill us: handlers go in before anything slow.
   handoff::service::install_signal_handlers();
   Service service(options.config_path, options.robot_path, options.policy_path);
-  handoff::app::RuntimeFile file;
-  handoff::lcm_transport::LcmTopics topics;
+  handoff::RuntimeFile file;
   try {
     // The whole file, before anything is opened: one line naming the file and field.
-    handoff::service::validate_runtime_file(options.config_path, options.robot_path, options.policy_path);
-    service.start(handoff::service::load_reloadable(options.config_path));
-    file = handoff::app::load_runtime_file(options.config_path);
-    topics = handoff::lcm_transport::LcmTopics::load(options.config_path);
+    handoff::service::CheckedFile checked =
+        handoff::service::read_runtime_file(options.config_path, options.robot_path, options.policy_path);
+    service.start(checked);
+    file = std::move(checked.file);
   } catch (const std::exception& e) {
     HLOG_ERR("configuration error: %s", e.what());
     return 2;
@@ -192,23 +185,23 @@ int main(int argc, char** argv) {
   handoff::Controller controller;
   if (const int rc = configure(options, file, &controller); rc != 0) return rc;
   handoff::app::RunOptions run;
-  run.lockstep = options.lockstep_flag || file.lockstep;
+  run.lockstep = options.lockstep_flag || file.transport.lockstep;
   run.lockstep_command = options.lockstep_command;
   run.duration_s = options.duration_s;
   run.auto_start = options.auto_start;
-  run.lcm_url = options.lcm_url.value_or(file.lcm_url);
+  run.lcm_url = options.lcm_url.value_or(file.transport.url);
   run.realtime = file.realtime;
   Links links;
-  if (const int rc = open_links(options, file, topics, controller, run.lockstep, &links); rc != 0) return rc;
+  if (const int rc = open_links(options, file, controller, run.lockstep, &links); rc != 0) return rc;
 
   HLOG_INFO("robot %s, policy %s, %s over %s", controller.robot().name.c_str(),
             controller.contract().name.c_str(), run.lockstep ? "lockstep" : "free-running",
-            file.transport_kind.c_str());
+            file.transport.kind.c_str());
   std::unique_ptr<handoff::service::LatencyRecorder> latency;
   if (!options.latency_out.empty()) latency = std::make_unique<handoff::service::LatencyRecorder>();
   const int rc = handoff::app::run_controller(controller, *links.lcm, *links.robot, run, service, latency.get());
   if (latency) {
-    HLOG_NOTICE("%s", latency->finish(options.latency_out, file.transport_kind, run.lockstep,
+    HLOG_NOTICE("%s", latency->finish(options.latency_out, file.transport.kind, run.lockstep,
                                       controller.config().tracker_rate_hz).c_str());
   }
   return rc;

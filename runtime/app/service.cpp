@@ -104,10 +104,10 @@ Service::Service(std::string config_path, std::optional<std::string> robot_overr
       robot_override_(std::move(robot_override)),
       policy_override_(std::move(policy_override)) {}
 
-void Service::start(const ReloadableSettings& settings) {
-  settings_ = settings;
-  logging::set_level(settings.log_level);
-  running_ = flatten_file(config_path_);
+void Service::start(const CheckedFile& checked) {
+  settings_ = reloadable_settings(checked.file);
+  logging::set_level(settings_.log_level);
+  running_ = checked.flat;
   const char* error = nullptr;
   if (notifier_.open_from_environment(&error)) {
     HLOG_INFO("systemd notification socket open watchdog_usec=%lld",

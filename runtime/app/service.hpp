@@ -54,8 +54,8 @@ class Service {
   Service(std::string config_path, std::optional<std::string> robot_override,
           std::optional<std::string> policy_override);
 
-  // After validation: the running file and its reloadable settings (applied to the logger).
-  void start(const ReloadableSettings& settings);
+  // The running file: its reloadable settings (applied to the logger) and what a reload diffs against.
+  void start(const CheckedFile& checked);
   // Once: the robot link is up (first state) -> READY=1.
   void link_up(const std::string& status);
   // Between ticks (every tick / wait): watchdog, and a pending SIGHUP reload.

@@ -20,11 +20,10 @@
 #include <vector>
 
 #include "common/log.hpp"
+#include "runtime_file/runtime_file.hpp"
 
 namespace handoff::service {
 
-// The top-level sections this binary knows (controller.* is ControllerConfig::load's).
-extern const std::vector<std::string> kTopLevelKeys;
 extern const std::vector<std::string> kReloadableKeys;
 
 struct ReloadableSettings {
@@ -34,15 +33,21 @@ struct ReloadableSettings {
   double status_interval_s = 10.0;
 };
 
-// Throws ConfigError. `robot_override` / `policy_override`: the --robot / --policy
-// paths, checked instead of the file's.
-void validate_runtime_file(const std::string& path, const std::optional<std::string>& robot_override = std::nullopt,
-                           const std::optional<std::string>& policy_override = std::nullopt);
-
-ReloadableSettings load_reloadable(const std::string& path);  // after validation; throws ConfigError
-
 using FlatConfig = std::map<std::string, std::string>;  // "controller.safety.max_tilt_rad" -> "1.0"
-FlatConfig flatten_file(const std::string& path);
+
+// The runtime file as this binary starts from it: typed, and flattened for the SIGHUP diff.
+struct CheckedFile {
+  RuntimeFile file;
+  FlatConfig flat;
+};
+
+// Reads `path` once (RuntimeFile::parse) and checks that the files it names exist.
+// `robot_override` / `policy_override`: the --robot / --policy paths, checked instead of
+// the file's. Throws ConfigError.
+CheckedFile read_runtime_file(const std::string& path, const std::optional<std::string>& robot_override = std::nullopt,
+                              const std::optional<std::string>& policy_override = std::nullopt);
+
+ReloadableSettings reloadable_settings(const RuntimeFile& file);
 
 bool is_reloadable(const std::string& key);
 

@@ -41,6 +41,7 @@
 #include "loop/rate_loop.hpp"
 #include "observation/observation_builder.hpp"
 #include "policy/policy_runner.hpp"
+#include "runtime_file/runtime_file.hpp"
 
 namespace {
 using handoff::CommandVector;
@@ -241,7 +242,7 @@ int main(int argc, char** argv) {
   try {
     const RobotConfig robot = RobotConfig::load(opt.robot);
     const PolicyContract contract = PolicyContract::load(opt.policy);
-    ControllerConfig config = ControllerConfig::load(opt.controller);
+    ControllerConfig config = handoff::RuntimeFile::load(opt.controller).controller;
 
     // Pin first so everything below (ORT runs on the calling thread: 1 intra, 1 inter)
     // shares one core. The last CPU is usually the least busy with interrupts.

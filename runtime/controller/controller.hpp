@@ -7,6 +7,8 @@
 // round(control_period / tracker_period) ticks while in POLICY mode.
 #pragma once
 
+#include <yaml-cpp/yaml.h>
+
 #include <array>
 #include <cstdint>
 #include <memory>
@@ -46,7 +48,8 @@ struct ControllerConfig {
   // the `cop_filter:` section, off unless `enabled: true`.
   CopFilterConfig cop_filter = [] { CopFilterConfig c; c.enabled = false; return c; }();
 
-  static ControllerConfig load(const std::string& yaml_path);  // the `controller:` section
+  // The runtime YAML's `controller:` mapping (`file` names it in errors); throws ConfigError.
+  static ControllerConfig parse(const YAML::Node& section, const std::string& file);
 };
 
 

@@ -17,10 +17,7 @@ void read_optional(const YAML::Node& node, const char* key, const std::string& p
 
 }  // namespace
 
-ControllerConfig ControllerConfig::load(const std::string& yaml_path) {
-  const std::string& file = yaml_path;
-  YAML::Node root = load_file(file);
-  YAML::Node node = require(root, "controller", "", file);
+ControllerConfig ControllerConfig::parse(const YAML::Node& node, const std::string& file) {
   if (!node.IsMap()) fail(file, "controller", "expected a mapping");
   const std::string path = "controller";
   reject_unknown(node,

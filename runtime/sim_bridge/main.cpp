@@ -53,8 +53,8 @@
 #include "common/log.hpp"
 #include "common/robot_config.hpp"
 #include "common/version.hpp"
-#include "common/yaml_fields.hpp"
 #include "loop/rate_loop.hpp"
+#include "runtime_file/runtime_file.hpp"
 #include "sim_bridge/mujoco_sim.hpp"
 #include "handoff_lcm/gripper_t.hpp"
 #include "handoff_lcm/sim_objects_t.hpp"
@@ -67,7 +67,6 @@
 namespace {
 
 using handoff::lcm_transport::LcmLink;
-using handoff::lcm_transport::LcmTopics;
 
 std::atomic<bool> g_stop_requested{false};
 void on_signal(int) { g_stop_requested.store(true); }
@@ -104,7 +103,8 @@ void print_usage(FILE* out) {
                "                          [--height-offset M] [--command-timeout-ms 50] [--reply-timeout S]\n"
                "                          [--gripper-topic HANDOFF_GRIPPER] [--objects-topic HANDOFF_SIM_OBJECTS]\n"
                "       handoff-sim-bridge --version\n"
-               "  --config supplies topic names and the LCM URL (defaults: the HANDOFF_* topics, udpm ttl=0);\n"
+               "  --config: a runtime YAML, validated whole as handoff-runtime does; it supplies topic names and\n"
+               "  the LCM URL (defaults: the HANDOFF_* topics, udpm ttl=0);\n"
                "  with --transport dds also transport.dds (domain, interface, peers, mode_machine).\n"
                "  Generate the scene with: python -m handoff_tools.sim.scene --robot ROBOT_YAML --out SCENE_XML\n");
 }
@@ -165,15 +165,6 @@ bool parse_args(int argc, char** argv, Options* options) {
     return false;
   }
   return true;
-}
-
-std::string url_from_config(const std::string& path) {
-  namespace yf = handoff::yaml_fields;
-  const YAML::Node root = yf::load_file(path);
-  if (root["transport"] && root["transport"]["url"]) {
-    return yf::as_string(root["transport"]["url"], "transport.url", path);
-  }
-  return "";
 }
 
 #if HANDOFF_WITH_DDS
@@ -568,14 +559,9 @@ int main(int argc, char** argv) {
   }
 
   std::unique_ptr<handoff::MujocoSim> sim;
-  LcmTopics topics;
-  std::string url = "udpm://239.255.76.67:7667?ttl=0";
+  handoff::RuntimeFile config;  // without --config: the defaults (HANDOFF_* topics, the default URL)
   try {
-    if (!options.config_path.empty()) {
-      topics = LcmTopics::load(options.config_path);
-      const std::string configured = url_from_config(options.config_path);
-      if (!configured.empty()) url = configured;
-    }
+    if (!options.config_path.empty()) config = handoff::RuntimeFile::load(options.config_path);
     const handoff::RobotConfig robot = handoff::RobotConfig::load(options.robot_path);
     handoff::MujocoSimOptions sim_options;
     sim_options.scene_xml = options.scene_path;
@@ -591,11 +577,11 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "[sim-bridge] %s\n", e.what());
     return 2;
   }
-  if (options.lcm_url) url = *options.lcm_url;
+  const std::string url = options.lcm_url.value_or(config.transport.url);
 
   std::unique_ptr<LcmLink> link;
   try {
-    link = std::make_unique<LcmLink>(url, topics, handoff::lcm_transport::LinkRole::kRobot, sim->num_joints());
+    link = std::make_unique<LcmLink>(url, config.topics, handoff::lcm_transport::LinkRole::kRobot, sim->num_joints());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "[sim-bridge] %s\n", e.what());
     return 1;
@@ -606,7 +592,7 @@ int main(int argc, char** argv) {
   if (options.transport == "dds") {
     try {
       if (options.config_path.empty()) throw handoff::ConfigError("--transport dds needs --config (transport.dds)");
-      const auto dds_config = handoff::dds_transport::DdsConfig::load(options.config_path);
+      const handoff::dds_transport::DdsConfig& dds_config = config.transport.dds;
       dds = std::make_unique<handoff::dds_transport::DdsLink>(dds_config, handoff::dds_transport::DdsRole::kRobot,
                                                               sim->num_joints());
       std::fprintf(stderr, "[sim-bridge] DDS %s / %s, mode_machine %d, %s\n", dds_config.lowstate_topic.c_str(),

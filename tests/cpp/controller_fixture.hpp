@@ -16,7 +16,7 @@ class ControllerFixture : public ::testing::Test {
     ensure_site_packages();
     robot = RobotConfig::load(robot_yaml());
     contract = PolicyContract::load(holosoma_yaml());
-    config = ControllerConfig::load(source_path("config/runtime/sim.yaml"));
+    config = RuntimeFile::load(source_path("config/runtime/sim.yaml")).controller;
     config.stand_up_duration_s = 0.1;  // 50 ticks
     state = standing_state(robot);
   }

@@ -81,7 +81,7 @@ TEST(RobotConfigLoad, MissingAndIllTypedFieldsAreNamed) {
 }
 
 TEST(ControllerConfigLoad, RealSimFile) {
-  const ControllerConfig config = ControllerConfig::load(test::source_path("config/runtime/sim.yaml"));
+  const ControllerConfig config = RuntimeFile::load(test::source_path("config/runtime/sim.yaml")).controller;
   EXPECT_DOUBLE_EQ(config.tracker_rate_hz, 500.0);
   EXPECT_DOUBLE_EQ(config.command_timeout_s, 0.5);
   EXPECT_DOUBLE_EQ(config.stand_up_duration_s, 2.0);
@@ -95,7 +95,7 @@ TEST(ControllerConfigLoad, ErrorsNameTheField) {
   const std::string original = test::read_text(test::source_path("config/runtime/sim.yaml"));
   struct Case { std::string pattern, replacement, field; };
   const std::vector<Case> cases = {
-      {"controller:", "controllers:", "'controller'"},
+      {"controller:", "controllers:", "'controllers': unknown field"},
       {"tracker_rate_hz: 500", "tracker_rate_hz: fast", "controller.tracker_rate_hz"},
       {"tracker_rate_hz: 500", "tracker_rate_hz: -5", "controller.tracker_rate_hz"},
       {"max_tilt_rad: 1.0", "max_tilt: 1.0", "controller.safety.max_tilt"},
@@ -104,7 +104,95 @@ TEST(ControllerConfigLoad, ErrorsNameTheField) {
   for (size_t i = 0; i < cases.size(); ++i) {
     const std::string file =
         dir.write("sim" + std::to_string(i) + ".yaml", test::replace_once(original, cases[i].pattern, cases[i].replacement));
-    EXPECT_TRUE(throws_naming([&] { ControllerConfig::load(file); }, {file, cases[i].field})) << "case " << i;
+    EXPECT_TRUE(throws_naming([&] { RuntimeFile::load(file); }, {file, cases[i].field})) << "case " << i;
+  }
+}
+
+TEST(RuntimeFileLoad, TheShippedFilesLoadEverySection) {
+  const RuntimeFile sim = RuntimeFile::load(test::source_path("config/runtime/sim.yaml"));
+  EXPECT_EQ(sim.path, test::source_path("config/runtime/sim.yaml"));
+  EXPECT_EQ(sim.robot_path, "config/robots/g1_29dof.yaml");
+  EXPECT_EQ(sim.policy_path, "config/policies/holosoma_g1_walk.yaml");
+  EXPECT_DOUBLE_EQ(sim.controller.tracker_rate_hz, 500.0);
+  EXPECT_TRUE(sim.controller.cop_filter.enabled);
+  EXPECT_EQ(sim.transport.kind, "lcm");
+  EXPECT_EQ(sim.transport.url, "udpm://239.255.76.67:7667?ttl=0");
+  EXPECT_FALSE(sim.transport.lockstep);
+  EXPECT_EQ(sim.topics.operator_request, "HANDOFF_OPERATOR");
+  EXPECT_EQ(sim.realtime.priority, 80);
+  EXPECT_EQ(sim.realtime.cpu, -1);
+  EXPECT_EQ(sim.log.level, logging::Level::kInfo);
+
+  const std::string dds_path = test::source_path("config/runtime/sim_dds.yaml");
+#if HANDOFF_WITH_DDS
+  const RuntimeFile dds = RuntimeFile::load(dds_path);
+  EXPECT_EQ(dds.transport.kind, "dds");
+  EXPECT_EQ(dds.transport.dds.mode_machine, 5);
+  EXPECT_EQ(dds.transport.dds.peers, std::vector<std::string>{"127.0.0.1"});
+  EXPECT_TRUE(dds.controller.remote.enabled);
+#else
+  EXPECT_TRUE(throws_naming([&] { RuntimeFile::load(dds_path); }, {dds_path, "'transport.kind'", "no DDS transport"}));
+#endif
+}
+
+TEST(RuntimeFileLoad, AbsentSectionsKeepTheirStagesDefaults) {
+  TempDir dir;
+  const std::string file = dir.write("min.yaml", "robot: r.yaml\npolicy: p.yaml\ncontroller: {}\n");
+  const RuntimeFile loaded = RuntimeFile::load(file);
+  EXPECT_EQ(loaded.robot_path, "r.yaml");  // existence is the runtime's check, not the loader's
+  EXPECT_DOUBLE_EQ(loaded.controller.tracker_rate_hz, ControllerConfig{}.tracker_rate_hz);
+  EXPECT_EQ(loaded.transport.kind, "lcm");
+  EXPECT_EQ(loaded.transport.url, lcm_transport::kDefaultLcmUrl);
+  EXPECT_FALSE(loaded.transport.lockstep);
+  EXPECT_EQ(loaded.transport.dds.mode_machine, dds_transport::DdsConfig{}.mode_machine);
+  EXPECT_EQ(loaded.topics.command, lcm_transport::LcmTopics{}.command);
+  EXPECT_EQ(loaded.realtime.priority, 0);
+  EXPECT_EQ(loaded.realtime.cpu, -1);
+  EXPECT_DOUBLE_EQ(loaded.log.status_interval_s, 10.0);
+
+  EXPECT_TRUE(throws_naming([&] { RuntimeFile::load(dir.write("a.yaml", "policy: p.yaml\ncontroller: {}\n")); },
+                            {"field 'robot': missing"}));
+  EXPECT_TRUE(throws_naming([&] { RuntimeFile::load(dir.write("b.yaml", "robot: r.yaml\npolicy: p.yaml\n")); },
+                            {"field 'controller': missing"}));
+  EXPECT_TRUE(throws_naming([&] { RuntimeFile::load(dir.write("c.yaml", "- robot\n")); },
+                            {"field '(top level)': expected a mapping of sections"}));
+}
+
+TEST(RuntimeFileLoad, UnknownKeysAndWrongTypesNameTheField) {
+  TempDir dir;
+  const std::string sim = test::read_text(test::source_path("config/runtime/sim.yaml"));
+  const std::string dds = test::read_text(test::source_path("config/runtime/sim_dds.yaml"));
+  struct Case { const std::string* base; std::string pattern, replacement, message; };
+  const std::vector<Case> cases = {
+      {&sim, "loop:", "loops:", "field 'loops': unknown field (known: robot, policy, controller, transport"},
+      {&sim, "  lockstep: false", "  lockstep: false\n  lockstepp: true",
+       "field 'transport.lockstepp': unknown field (known: kind, url, lockstep, dds)"},
+      {&sim, "  telemetry: HANDOFF_TELEMETRY", "  telemetri: HANDOFF_TELEMETRY", "field 'topics.telemetri': unknown field"},
+      {&sim, "  cpu: -1", "  cpus: -1", "field 'loop.cpus': unknown field (known: realtime_priority, cpu)"},
+      {&sim, "    delta: 0.02", "    deltaa: 0.02", "field 'controller.cop_filter.deltaa': unknown field"},
+      {&dds, "    domain: 0", "    domian: 0", "field 'transport.dds.domian': unknown field"},
+      {&sim, "  lockstep: false", "  lockstep: sometimes", "field 'transport.lockstep': expected true/false, got 'sometimes'"},
+      {&sim, "  kind: lcm", "  kind: serial", "field 'transport.kind': must be 'lcm' or 'dds', got 'serial'"},
+      {&sim, "  cpu: -1", "  cpu: first", "field 'loop.cpu': expected an integer, got 'first'"},
+      {&sim, "  realtime_priority: 80", "  realtime_priority: 100", "field 'loop.realtime_priority': must be 0"},
+      {&sim, "  command: HANDOFF_COMMAND", "  command: [a, b]", "field 'topics.command': expected a string"},
+      {&sim, "  command: HANDOFF_COMMAND", "  command: ''", "field 'topics.command': empty topic name"},
+      {&sim, "robot: config/robots/g1_29dof.yaml", "robot: [a]", "field 'robot': expected a string"},
+      {&sim, "loop:\n", "log:\n  level: loud\nloop:\n", "field 'log.level': must be err, warning, notice, info or debug"},
+      {&sim, "loop:\n", "log:\n  status_interval_s: -1\nloop:\n", "field 'log.status_interval_s': must be >= 0"},
+      {&dds, "    mode_machine: 5", "    mode_machine: 300", "field 'transport.dds.mode_machine': is required"},
+      {&dds, "    peers: \\[\"127.0.0.1\"\\]", "    peers: []", "field 'transport.dds.peers': without multicast"},
+      {&dds, "    interface: lo", "    interface: lo\n    config_file: ''", "field 'transport.dds.config_file': empty path"},
+  };
+  for (size_t i = 0; i < cases.size(); ++i) {
+    const std::string file =
+        dir.write("rt" + std::to_string(i) + ".yaml", test::replace_once(*cases[i].base, cases[i].pattern, cases[i].replacement));
+    std::vector<std::string> needles = {file + ": " + cases[i].message};
+#if !HANDOFF_WITH_DDS
+    // Without the DDS transport sim_dds.yaml stops at its kind; the dds cases are for DDS builds.
+    if (cases[i].base == &dds) continue;
+#endif
+    EXPECT_TRUE(throws_naming([&] { RuntimeFile::load(file); }, needles)) << "case " << i;
   }
 }
 

@@ -50,7 +50,7 @@ TEST(ControllerAllocations, SteadyStateUpdateDoesNotAllocate) {
 
   const long ort_run_allocations = test::ort_run_allocations(contract);
 
-  ControllerConfig config = ControllerConfig::load(test::source_path("config/runtime/sim.yaml"));
+  ControllerConfig config = RuntimeFile::load(test::source_path("config/runtime/sim.yaml")).controller;
   config.stand_up_duration_s = 0.05;
   Controller controller;
   controller.configure(robot, contract, config);
@@ -124,7 +124,7 @@ TEST(ControllerAllocations, StudentContractAllocatesNothingOfOurs) {
   const PolicyContract contract =
       PolicyContract::load(test::source_path("config/policies/handoff_student_cpu_demo.onnx"));
   ASSERT_EQ(contract.observation.history_length, 11);
-  ControllerConfig config = ControllerConfig::load(test::source_path("config/runtime/sim.yaml"));
+  ControllerConfig config = RuntimeFile::load(test::source_path("config/runtime/sim.yaml")).controller;
   ASSERT_TRUE(config.cop_filter.enabled);
   config.stand_up_duration_s = 0.05;
   Controller controller;

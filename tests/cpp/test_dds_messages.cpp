@@ -135,7 +135,7 @@ TEST(DdsMessages, WirelessRemoteButtons) {
 }
 
 TEST(DdsConfig, LoadsTheSimConfigAndValidates) {
-  const auto config = dt::DdsConfig::load(handoff::test::source_path("config/runtime/sim_dds.yaml"));
+  const auto config = handoff::RuntimeFile::load(handoff::test::source_path("config/runtime/sim_dds.yaml")).transport.dds;
   EXPECT_EQ(config.domain, 0);
   EXPECT_EQ(config.interface, "lo");
   EXPECT_FALSE(config.allow_multicast);
@@ -148,8 +148,8 @@ TEST(DdsConfig, LoadsTheSimConfigAndValidates) {
   handoff::test::TempDir dir;
   const std::string text = handoff::test::read_text(handoff::test::source_path("config/runtime/sim_dds.yaml"));
   const std::string no_variant = dir.write("a.yaml", handoff::test::replace_once(text, "mode_machine: 5", ""));
-  EXPECT_THROW(dt::DdsConfig::load(no_variant), handoff::ConfigError);
+  EXPECT_THROW(handoff::RuntimeFile::load(no_variant), handoff::ConfigError);
   const std::string no_peers = dir.write("b.yaml", handoff::test::replace_once(text, "peers: \\[\"127.0.0.1\"\\]",
                                                                                "peers: []"));
-  EXPECT_THROW(dt::DdsConfig::load(no_peers), handoff::ConfigError);
+  EXPECT_THROW(handoff::RuntimeFile::load(no_peers), handoff::ConfigError);
 }

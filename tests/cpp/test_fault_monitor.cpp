@@ -472,12 +472,12 @@ TEST(FaultInputsFromLowState, TemperaturesMotorstateVoltageAndButtons) {
 TEST(FaultConfigTest, KeysLoadAndBadValuesNameTheField) {
   test::TempDir dir;
   const std::string base = test::read_text(test::source_path("config/runtime/sim.yaml"));
-  const ControllerConfig loaded = ControllerConfig::load(test::source_path("config/runtime/sim.yaml"));
+  const ControllerConfig loaded = RuntimeFile::load(test::source_path("config/runtime/sim.yaml")).controller;
   EXPECT_EQ(loaded.safety.reactions[static_cast<int>(FaultId::kCommandStale)], FaultReaction::kHoldPolicy);
   auto expect_error = [&](const std::string& yaml, const std::string& expected) {
     const std::string path = dir.write("bad.yaml", yaml);
     try {
-      ControllerConfig::load(path);
+      RuntimeFile::load(path);
       ADD_FAILURE() << "expected ConfigError: " << expected;
     } catch (const ConfigError& e) {
       EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "loop/rate_loop.hpp"
+#include "runtime_file/runtime_file.hpp"
 #include "transport/lcm/lcm_conversions.hpp"
 #include "transport/lcm/lcm_link.hpp"
 
@@ -134,7 +135,7 @@ TEST(LcmLink, MalformedTrafficIsCountedAndSurvived) {
 }
 
 TEST(LcmLink, TopicsComeFromTheRuntimeYaml) {
-  const LcmTopics topics = LcmTopics::load(std::string(HANDOFF_SOURCE_DIR) + "/config/runtime/sim.yaml");
+  const LcmTopics topics = RuntimeFile::load(std::string(HANDOFF_SOURCE_DIR) + "/config/runtime/sim.yaml").topics;
   EXPECT_EQ(topics.robot_state, "HANDOFF_ROBOT_STATE");
   EXPECT_EQ(topics.operator_request, "HANDOFF_OPERATOR");
   EXPECT_EQ(topics.safety_event, "HANDOFF_SAFETY_EVENT");

@@ -32,7 +32,7 @@ TEST(StrictConfig, DuplicateKeysAreRejectedInEveryLoader) {
   const std::string dup_runtime =
       dir.write("runtime.yaml", test::replace_once(runtime, "  stand_up_duration_s: 2.0\n",
                                                    "  stand_up_duration_s: 2.0\n  stand_up_duration_s: 0.1\n"));
-  std::string message = error_of([&] { ControllerConfig::load(dup_runtime); });
+  std::string message = error_of([&] { RuntimeFile::load(dup_runtime); });
   EXPECT_NE(message.find("field 'controller.stand_up_duration_s': duplicate key (lines 9 and 10)"), std::string::npos)
       << message;
   // The whole file, as the runtime reads it: exit 2 naming the key.
@@ -95,7 +95,7 @@ TEST(StrictConfig, OutOfRangeThresholdsNameTheField) {
   };
   for (const Case& c : cases) {
     const std::string file = dir.write("bad.yaml", test::replace_once(base, c.from, c.to));
-    const std::string message = error_of([&] { ControllerConfig::load(file); });
+    const std::string message = error_of([&] { RuntimeFile::load(file); });
     EXPECT_NE(message.find(c.field), std::string::npos) << c.to << ": " << message;
   }
 }

@@ -15,6 +15,7 @@
 #include "common/robot_config.hpp"
 #include "controller/controller.hpp"
 #include "policy/policy_runner.hpp"
+#include "runtime_file/runtime_file.hpp"
 
 namespace handoff::test {
 

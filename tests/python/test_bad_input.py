@@ -144,7 +144,7 @@ def controller():
     rt = pytest.importorskip("handoff_tools._runtime", reason="C++ bindings not built (make build)")
     robot = rt.RobotConfig.load(str(ROBOT_YAML))
     contract = rt.PolicyContract.load(str(HOLOSOMA_CONTRACT))
-    config = rt.ControllerConfig.load(str(RUNTIME_YAML))
+    config = rt.RuntimeFile.load(str(RUNTIME_YAML)).controller
     c = rt.Controller()
     c.configure(robot, contract, config)
     c.activate(0)

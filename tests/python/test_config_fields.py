@@ -158,13 +158,15 @@ def test_duplicate_key_in_runtime_yaml(tmp_path, capsys):
     text, line = _with_duplicate(RUNTIME_YAML.read_text(), "topics", "{}")
     path = tmp_path / "runtime.yaml"
     path.write_text(text)
+    # The runtime's own loader reads it (the bindings' ConfigError is the tooling's).
     for read in (Topics.from_runtime_config, deploy_cop_filter_enabled):
-        with pytest.raises(ConfigError, match=f"{path}:{line}: duplicate key 'topics'"):
+        message = f"{path}: field 'topics': duplicate key \\(lines {line - 1} and {line}\\)"
+        with pytest.raises(ConfigError, match=message):
             read(path)
     log = tmp_path / "x.lcmlog"
     log.write_bytes(b"")
     assert main(["log", "summary", str(log), "--runtime-config", str(path)]) == 2
-    assert "duplicate key 'topics'" in capsys.readouterr().err
+    assert "field 'topics': duplicate key" in capsys.readouterr().err
 
 
 def test_duplicate_key_in_schedule(tmp_path):

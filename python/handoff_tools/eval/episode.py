@@ -145,7 +145,7 @@ class Episode:
         self.robot = rt.RobotConfig.load(str(cfg.robot_yaml))
         self.contract_path = Path(resolve_policy(cfg.policy))
         self.contract = rt.PolicyContract.load(str(self.contract_path))
-        self.controller_config = rt.ControllerConfig.load(str(cfg.runtime_yaml))
+        self.controller_config = rt.RuntimeFile.load(str(cfg.runtime_yaml)).controller
         if cfg.cop_filter is not None:
             self.controller_config.cop_filter.enabled = bool(cfg.cop_filter)
         if abs(self.controller_config.tracker_rate_hz - cfg.physics_hz) > 1e-9:

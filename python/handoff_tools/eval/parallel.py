@@ -39,10 +39,9 @@ def adapter_factory(adapter: str, ik_lowpass_tau_s: float = 0.0):
 
 def deploy_cop_filter_enabled(runtime_yaml: Path | None = None) -> bool:
     """`controller.cop_filter.enabled` of the runtime configuration the episodes load."""
-    from handoff_tools.config_fields import load_yaml
+    from handoff_tools import _runtime as rt
     from handoff_tools.eval.episode import DEFAULT_RUNTIME_YAML
-    data = load_yaml(runtime_yaml or DEFAULT_RUNTIME_YAML) or {}
-    return bool(((data.get("controller") or {}).get("cop_filter") or {}).get("enabled", False))
+    return rt.RuntimeFile.load(str(runtime_yaml or DEFAULT_RUNTIME_YAML)).controller.cop_filter.enabled
 
 
 @dataclass(frozen=True)

@@ -27,15 +27,12 @@ def _inputs(args):
 
     if not Path(args.log).is_file():
         raise FileNotFoundError(f"log not found: {args.log}")
-    rate = 500.0
-    try:
-        from handoff_tools.config_fields import load_yaml
+    if not Path(args.runtime_config).exists():
+        return Topics(), 500.0
+    from handoff_tools import _runtime as rt
 
-        cfg = load_yaml(args.runtime_config) or {}
-        rate = float((cfg.get("controller") or {}).get("tracker_rate_hz", rate))
-    except OSError:
-        pass
-    return Topics.from_runtime_config(args.runtime_config) if Path(args.runtime_config).is_file() else Topics(), rate
+    runtime_file = rt.RuntimeFile.load(str(args.runtime_config))
+    return Topics.from_runtime_file(runtime_file), runtime_file.controller.tracker_rate_hz
 
 
 def cmd_summary(args: argparse.Namespace) -> int:

@@ -33,11 +33,17 @@ class Topics:
     safety_event: str = "HANDOFF_SAFETY_EVENT"
 
     @classmethod
-    def from_runtime_config(cls, path: str | Path) -> "Topics":
-        from handoff_tools.config_fields import load_yaml
+    def from_runtime_file(cls, runtime_file) -> "Topics":
+        """The topics of a runtime YAML loaded by `_runtime.RuntimeFile.load`."""
+        return cls(**{name: getattr(runtime_file.topics, name) for name in cls.__dataclass_fields__})
 
-        topics = (load_yaml(path) or {}).get("topics") or {}
-        return cls(**{k: str(v) for k, v in topics.items() if k in cls.__dataclass_fields__})
+    @classmethod
+    def from_runtime_config(cls, path: str | Path) -> "Topics":
+        """The topics of the runtime YAML at `path`, read by the runtime's own loader (a bad
+        file raises ConfigError naming the file and the field)."""
+        from handoff_tools import _runtime as rt
+
+        return cls.from_runtime_file(rt.RuntimeFile.load(str(path)))
 
 
 @dataclass

@@ -44,7 +44,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 
-from handoff_tools.config_fields import load_yaml
 from handoff_tools.errors import HandoffError
 from handoff_tools.paths import BUILD_DIR, CONFIG_DIR, DATA_ROOT, INSTALLED, REPO_ROOT, shown
 from handoff_tools.policy.contract import COMMAND_NAMES, ContractError, PolicyContract, load_contract
@@ -173,7 +172,7 @@ class PreparedSim:
     robot_path: Path
     contract: PolicyContract
     contract_path: Path
-    runtime_config: dict
+    runtime_file: object                  # _runtime.RuntimeFile of options.runtime_config
     topics: Topics
     url: str
     source: CommandSource | None          # None for the keyboard (needs the terminal, made late)
@@ -249,15 +248,16 @@ def prepare(options: SimOptions) -> PreparedSim:
     runtime_config_path = Path(options.runtime_config)
     if not runtime_config_path.exists():
         raise SimError(f"runtime config not found: {runtime_config_path}")
+    from handoff_tools import _runtime as rt
     try:
-        runtime_config = load_yaml(runtime_config_path) or {}
+        runtime_file = rt.RuntimeFile.load(str(runtime_config_path))
     except ConfigError as exc:
         raise SimError(str(exc)) from exc
-    kind = str((runtime_config.get("transport") or {}).get("kind", "lcm"))
+    kind = runtime_file.transport.kind
     if kind != options.transport:
         raise SimError(f"--transport {options.transport}: {runtime_config_path} has transport.kind {kind!r}")
     try:
-        robot_path = DATA_ROOT / runtime_config.get("robot", "config/robots/g1_29dof.yaml")
+        robot_path = DATA_ROOT / runtime_file.robot
         robot = load_robot(robot_path)
         contract_path = resolve_policy(options.policy)
         contract = load_contract(contract_path)
@@ -280,10 +280,9 @@ def prepare(options: SimOptions) -> PreparedSim:
         commands = [step.command for step in source.steps] if isinstance(source, Schedule) else [source.command]
         for command in commands:
             check_in_ranges(command, contract.command.ranges, where)
-    url = str((runtime_config.get("transport") or {}).get("url", "udpm://239.255.76.67:7667?ttl=0"))
     first = source.command_at(0.0) if source is not None else tuple(hold)
-    return PreparedSim(options, robot, Path(robot_path), contract, Path(contract_path), runtime_config,
-                       Topics.from_runtime_config(runtime_config_path), url, source, first)
+    return PreparedSim(options, robot, Path(robot_path), contract, Path(contract_path), runtime_file,
+                       Topics.from_runtime_file(runtime_file), runtime_file.transport.url, source, first)
 
 
 def check_in_ranges(command, ranges, where: str) -> None:
@@ -435,7 +434,7 @@ class SimSession:
         self.source_id = SESSION_SOURCE_ID
         self.command_seq = 0
         self.operator_seq = 0
-        self.stand_up_s = float((self.p.runtime_config.get("controller") or {}).get("stand_up_duration_s", 2.0))
+        self.stand_up_s = self.p.runtime_file.controller.stand_up_duration_s
         self.view = None                  # the live viewer's frame publisher (--view)
 
     # -- processes

@@ -22,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "transport/dds/dds_config.hpp"
 #include "transport/dds/dds_conversions.hpp"
 
 namespace handoff::dds_transport {
@@ -35,26 +36,6 @@ class DdsError : public std::runtime_error {
 
  private:
   Kind kind_;
-};
-
-struct DdsConfig {
-  int domain = 0;
-  std::string interface = "lo";          // NIC on the robot's network (e.g. enp2s0 on the G1's PC)
-  bool allow_multicast = false;
-  std::vector<std::string> peers{"127.0.0.1"};  // unicast discovery peers
-  std::string config_file;                // a Cyclone XML file used instead of the three above
-  std::string lowcmd_topic = "rt/lowcmd", lowstate_topic = "rt/lowstate";
-  int mode_pr = 0;                        // 0 = pitch/roll (serial) ankle and waist
-  int mode_machine = -1;                  // the robot variant this config is for (required)
-  double discovery_timeout_s = 5.0;       // first LowState / reader match
-  double exclusive_check_s = 0.5;         // extra time to discover another rt/lowcmd writer
-  int crc_failure_limit = 5;              // LowState CRC failures in a row -> the controller damps
-
-  // The runtime YAML's `transport.dds` section (throws ConfigError naming the field).
-  static DdsConfig load(const std::string& runtime_yaml_path);
-  // The Cyclone configuration (XML fragment or file URI) for dds_create_domain.
-  std::string cyclone_config() const;
-  std::string describe() const;  // "domain 0, interface lo, multicast off, peers 127.0.0.1"
 };
 
 enum class DdsRole { kController, kRobot };

@@ -65,13 +65,12 @@ std::string lcm_url_problem(const std::string& url) {
   return "";
 }
 
-LcmTopics LcmTopics::load(const std::string& runtime_yaml_path) {
+LcmTopics LcmTopics::parse(const YAML::Node& section, const std::string& file) {
   namespace yf = yaml_fields;
-  const YAML::Node root = yf::load_file(runtime_yaml_path);
   LcmTopics topics;
-  const YAML::Node section = root["topics"];
-  if (!section) return topics;
-  if (!section.IsMap()) yf::fail(runtime_yaml_path, "topics", "expected a mapping");
+  if (!section.IsMap()) yf::fail(file, "topics", "expected a mapping");
+  yf::reject_unknown(section, {"command", "robot_state", "joint_command", "telemetry", "operator", "safety_event"},
+                     "topics", file);
   struct Field { const char* key; std::string* value; };
   const Field fields[] = {
       {"command", &topics.command},           {"robot_state", &topics.robot_state},
@@ -80,8 +79,8 @@ LcmTopics LcmTopics::load(const std::string& runtime_yaml_path) {
   };
   for (const Field& field : fields) {
     if (section[field.key]) {
-      *field.value = yf::as_string(section[field.key], yf::join("topics", field.key), runtime_yaml_path);
-      if (field.value->empty()) yf::fail(runtime_yaml_path, yf::join("topics", field.key), "empty topic name");
+      *field.value = yf::as_string(section[field.key], yf::join("topics", field.key), file);
+      if (field.value->empty()) yf::fail(file, yf::join("topics", field.key), "empty topic name");
     }
   }
   return topics;

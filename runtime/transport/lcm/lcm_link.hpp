@@ -9,6 +9,7 @@
 #pragma once
 
 #include <lcm/lcm-cpp.hpp>
+#include <yaml-cpp/yaml.h>
 
 #include <array>
 #include <cstdint>
@@ -34,9 +35,12 @@ struct LcmTopics {
   std::string operator_request = "HANDOFF_OPERATOR";
   std::string safety_event = "HANDOFF_SAFETY_EVENT";
 
-  // The runtime YAML's `topics:` section; absent keys keep the defaults above.
-  static LcmTopics load(const std::string& runtime_yaml_path);  // throws ConfigError
+  // The `topics:` mapping of the runtime YAML `file`; absent keys keep the defaults above.
+  static LcmTopics parse(const YAML::Node& section, const std::string& file);  // throws ConfigError
 };
+
+// The LCM URL when the runtime YAML gives none: the local multicast group, on this host only.
+inline constexpr const char* kDefaultLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
 
 // "" when `url` is a well-formed LCM URL (udpm://239.x.y.z:port?ttl=N, memq://, file://,
 // tcpq://, mpudpm://), else what is wrong with it. Whether it can be opened (a multicast

@@ -11,8 +11,8 @@ set(_loader_sources
   contract/policy_contract.cpp safety/safety_types.cpp
   observation/observation_terms.cpp policy/ort_env.cpp
   controller/controller_config.cpp safety/remote_map.cpp safety/fault_monitor.cpp
-  wbc/wbc_spec.cpp transport/lcm/lcm_link.cpp transport/lcm/lcm_conversions.cpp
-  app/service_config.cpp)
+  wbc/wbc_spec.cpp transport/lcm/lcm_link.cpp transport/lcm/lcm_conversions.cpp transport/dds/dds_config.cpp
+  runtime_file/runtime_file.cpp app/service_config.cpp)
 list(TRANSFORM _loader_sources PREPEND "${CMAKE_SOURCE_DIR}/runtime/")
 add_library(handoff_fuzz_loaders STATIC ${_loader_sources})
 # -UNDEBUG: assertions (Eigen's bounds checks among them) are findings too.
@@ -22,12 +22,7 @@ target_link_libraries(handoff_fuzz_loaders PUBLIC yaml-cpp Eigen3::Eigen onnxrun
                       handoff_lcm_types Threads::Threads)
 target_compile_definitions(handoff_fuzz_loaders PRIVATE HANDOFF_DEFAULT_SITE_PACKAGES="${HANDOFF_SITE_PACKAGES}")
 if(HANDOFF_WITH_DDS)
-  # transport.dds of the runtime YAML (DdsConfig::load) and what its source needs.
-  target_sources(handoff_fuzz_loaders PRIVATE "${CMAKE_SOURCE_DIR}/runtime/transport/dds/dds_link.cpp"
-                 "${CMAKE_SOURCE_DIR}/runtime/transport/dds/dds_conversions.cpp"
-                 "${CMAKE_SOURCE_DIR}/runtime/transport/dds/unitree_crc.cpp")
-  target_link_libraries(handoff_fuzz_loaders PUBLIC handoff_unitree_hg_idl CycloneDDS::ddsc)
-  target_include_directories(handoff_fuzz_loaders PUBLIC "${CMAKE_BINARY_DIR}/runtime")
+  # The loader accepts transport.kind: dds only in a build with the DDS transport.
   target_compile_definitions(handoff_fuzz_loaders PUBLIC HANDOFF_WITH_DDS=1)
 endif()
 
