@@ -8,7 +8,7 @@
 //   H = sum_w c^2 Jp_w^T Jp_w + (p^2 + damping + mu) I,   g = sum_w c^2 Jp_w^T e_w + p^2 (q - q_ready),
 //   mu = lm * sum_w c^2 |e_w|^2,   k (q_lo - q) <= dq <= k (q_hi - q),
 // with e_w the wrist's world position error and Jp_w its translational Jacobian (MuJoCo's
-// mj_jacBody; the pelvis Jacobian has no arm columns). Solved exactly by BoxQp; the Python
+// RigidTree's, as mj_jacBody; the pelvis Jacobian has no arm columns). Solved exactly by BoxQp; the Python
 // adapter hands mink's QP to daqp/quadprog, and tests check both give the same targets.
 // The iteration (step clamp, tolerances, stall exit, hold-last-target when no step is
 // found, optional low-pass) mirrors the Python adapter's step() line by line.

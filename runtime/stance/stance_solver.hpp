@@ -14,7 +14,7 @@
 // ankle_pitch_min (below ~0.63 m on the G1: with the pelvis upright the shins tilt forward
 // until the ankles reach their dorsiflexion stop, -0.87 rad); the torso then leans forward and
 // the hips go back, the CoM stays over the feet. Damped Newton on the 15x15 system with
-// analytic Jacobians (mj_jac / mj_jacSubtreeCom on a private mjData, rotation error
+// analytic Jacobians (point and subtree-CoM Jacobians of the legs, rotation error
 // 0.5 vee(E - E^T), E = R R_target^T, whose exact derivative is 0.5 (tr E I - E) J_rot),
 // warm-started from the previous solution. The kinematics are RigidTree's: the upper body
 // (waist at its targets, arms as measured) is one rigid mass in the pelvis frame for a whole
