@@ -74,6 +74,13 @@ DiffIkArms::DiffIkArms(const mjModel* model, const std::vector<std::string>& mot
     }
     if (!covered) arm_subtrees_.push_back(b);
   }
+  // Only the root's subtrees that hold the wrists or the targets' frame are ever read (the legs
+  // are not, when the frame is the pelvis).
+  for (int b = tree_.root() + 1; b < tree_.subtree_end(tree_.root()); ++b) {
+    if (tree_.parent(b) != tree_.root()) continue;
+    const auto inside = [&](int k) { return k >= b && k < tree_.subtree_end(b); };
+    if (inside(wrist_body_[0]) || inside(wrist_body_[1]) || inside(root_body_)) posed_subtrees_.push_back(b);
+  }
   qpos_.assign(model_->qpos0, model_->qpos0 + model_->nq);
   jacp_.assign(3 * model_->nv, 0.0);
   qvel_.assign(model_->nv, 0.0);
@@ -103,7 +110,8 @@ void DiffIkArms::set_frozen(const double* q_motor) {
 void DiffIkArms::update_kinematics() {
   // The root stays where qpos0 puts it: the targets are in the root body's frame.
   const int a = model_->jnt_qposadr[0];
-  tree_.forward(Eigen::Vector3d(qpos_[a], qpos_[a + 1], qpos_[a + 2]), quat_to_rotation(&qpos_[a + 3]), qpos_.data());
+  tree_.set_root(Eigen::Vector3d(qpos_[a], qpos_[a + 1], qpos_[a + 2]), quat_to_rotation(&qpos_[a + 3]));
+  for (int b : posed_subtrees_) tree_.forward_subtree(b, qpos_.data());
 }
 
 void DiffIkArms::update_arms() {

@@ -104,6 +104,7 @@ class DiffIkArms {
   RigidTree tree_;
   std::vector<double> qpos_;                // the head's configuration, the model's layout
   std::vector<int> arm_subtrees_;           // bodies whose subtrees hold every arm joint
+  std::vector<int> posed_subtrees_;         // the root's children whose subtrees hold a wrist or the frame
   DiffIkConfig config_;
   std::vector<int> arm_motor_indices_, other_motor_indices_;
   std::vector<int> arm_qadr_;               // arm motor order

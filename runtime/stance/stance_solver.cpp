@@ -380,12 +380,16 @@ void StanceSolver::measured_dynamics(const double* q_motor, const std::array<dou
   const Eigen::Matrix<double, 12, 1> f = jf_b_ * llt_.solve(g_b);
   const Eigen::Matrix<double, kJoints, 1> tau_f = jf_j_.transpose() * f;
   for (int i = 0; i < kJoints; ++i) tau_gravity[i] = qfrc_[dadr_[i]] - tau_f[i];
-  // Feet fixed: J_f,b v_b + J_f,j dq = 0 (least squares) -> v_b = -(J_f,b^T J_f,b)^-1 J_f,b^T J_f,j dq.
-  const Eigen::Matrix<double, 6, kJoints> base_map = llt_.solve(jf_b_.transpose().lazyProduct(jf_j_));
-  if (jcc != nullptr) jcc->noalias() = jc_j_ - jc_b_.lazyProduct(base_map);
+  // Feet fixed: J_f,b v_b + J_f,j dq = 0 (least squares) -> v_b = -(J_f,b^T J_f,b)^-1 J_f,b^T J_f,j dq,
+  // and J_cc = J_c,j - J_c,b (J_f,b^T J_f,b)^-1 J_f,b^T J_f,j, its 3 x 12 left factor formed first.
+  if (jcc != nullptr) {
+    const Eigen::Matrix<double, 12, 3> w = jf_b_.lazyProduct(llt_.solve(jc_b_.transpose()));
+    jcc->noalias() = jc_j_ - w.transpose().lazyProduct(jf_j_);
+  }
   if (v_base != nullptr && dq_motor != nullptr) {
     const Eigen::Map<const Eigen::Matrix<double, kJoints, 1>> dq(dq_motor);
-    v_base->noalias() = -base_map * dq;
+    const Eigen::Matrix<double, 12, 1> foot_motion = jf_j_ * dq;
+    v_base->noalias() = -llt_.solve(jf_b_.transpose() * foot_motion);
   }
 }
 
