@@ -44,6 +44,18 @@ T* rows(const py::object& o, py::ssize_t n, py::ssize_t cols, const char* what) 
 void bind_sim(py::module_& m) {
   py::register_exception<handoff::SimError>(m, "SimError");
 
+  // The bridge's band defaults, so the Python run protocol (handoff_tools.run_protocol) reads
+  // them instead of keeping copies.
+  py::class_<handoff::MujocoSimOptions>(m, "MujocoSimOptions", "The sim bridge's options (band fields, read only).")
+      .def(py::init<>())
+      .def_readonly("band_stiffness", &handoff::MujocoSimOptions::band_stiffness)
+      .def_readonly("band_damping", &handoff::MujocoSimOptions::band_damping)
+      .def_readonly("band_height", &handoff::MujocoSimOptions::band_height)
+      .def_readonly("band_level_stiffness", &handoff::MujocoSimOptions::band_level_stiffness)
+      .def_readonly("band_level_damping", &handoff::MujocoSimOptions::band_level_damping);
+
+  const handoff::MujocoSimOptions defaults;
+
   py::class_<EpisodeStepper>(m, "EpisodeStepper")
       .def(py::init([](handoff::Controller& controller, const handoff::RobotConfig& robot, const std::string& scene_xml,
                        double rate_hz, double band_stiffness, double band_damping, double band_height,
@@ -61,9 +73,11 @@ void bind_sim(py::module_& m) {
              return new EpisodeStepper(&controller, robot, o, record_bodies, command_period_ticks);
            }),
            py::arg("controller"), py::arg("robot"), py::arg("scene_xml"), py::arg("rate_hz") = 500.0,
-           py::arg("band_stiffness") = 10000.0, py::arg("band_damping") = 1000.0, py::arg("band_height") = 1.0,
-           py::arg("band_level_stiffness") = 300.0, py::arg("band_level_damping") = 30.0,
-           py::arg("record_bodies"), py::arg("command_period_ticks") = 10,
+           py::arg("band_stiffness") = defaults.band_stiffness, py::arg("band_damping") = defaults.band_damping,
+           py::arg("band_height") = defaults.band_height,
+           py::arg("band_level_stiffness") = defaults.band_level_stiffness,
+           py::arg("band_level_damping") = defaults.band_level_damping, py::arg("record_bodies"),
+           py::arg("command_period_ticks"),
            py::keep_alive<1, 2>())  // the controller lives as long as the stepper
       .def("reset", &EpisodeStepper::reset)
       .def(

@@ -5,6 +5,8 @@ import pytest
 pytest.importorskip("mujoco")
 rt = pytest.importorskip("handoff_tools._runtime")
 
+from handoff_tools.run_protocol import POLICY_MODE  # noqa: E402  (needs the bindings)
+
 
 def _short_episode(adapter=None):
     from handoff_tools.eval.episode import Episode
@@ -22,7 +24,7 @@ def test_episode_is_deterministic_and_releases_the_band():
         np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
     assert not ep1.band and ep1.policy_start_tick is not None
     assert np.all(ep1.xfrc_applied == 0.0)
-    assert not a.fell and np.all(a.mode == 2)          # POLICY throughout
+    assert not a.fell and np.all(a.mode == POLICY_MODE)   # POLICY throughout
     # Pelvis-frame wrists near the contract's default wrist command at the start.
     np.testing.assert_allclose(a.wrist_left[0], ep1.hold[4:7], atol=0.08)
 

@@ -20,7 +20,6 @@ from conftest import REPO_ROOT, skip_unless_sim_available
 MJLAB_ONNX = REPO_ROOT / "tests" / "data" / "mjlab" / "g1_velocity_flat_2it.onnx"
 RUNTIME = REPO_ROOT / "build" / "release" / "runtime" / "handoff-runtime"
 BRIDGE = REPO_ROOT / "build" / "release" / "runtime" / "handoff-sim-bridge"
-POLICY_MODE = 2
 DECIMATION = 10
 
 pytest.importorskip("onnx")
@@ -99,6 +98,7 @@ def test_imported_mjlab_policy_runs_in_sim(tmp_path):
     skip_unless_sim_available(RUNTIME, BRIDGE)
     pytest.importorskip("onnxruntime")
     from handoff_tools.policy.mjlab_import import import_mjlab
+    from handoff_tools.run_protocol import POLICY_MODE
 
     policy = import_mjlab(MJLAB_ONNX, tmp_path)
     report, log = tmp_path / "report.json", tmp_path / "run.lcmlog"

@@ -47,7 +47,6 @@ RUNTIME = REPO_ROOT / "build" / "release" / "runtime" / "handoff-runtime"
 BRIDGE = REPO_ROOT / "build" / "release" / "runtime" / "handoff-sim-bridge"
 POLICY_SECONDS = 4.0
 TIMING_FIELDS = ("obs_us", "policy_us", "tick_us")
-POLICY_MODE = 2
 
 
 def _skip_unless_available():
@@ -158,6 +157,8 @@ def test_walker_walks_forward_without_falling(two_runs):
     assert [e["to"] for e in report["safety_events"]][:2] == ["STAND_UP", "POLICY"]
 
     # Independent of the report code: ground truth straight from the log.
+    from handoff_tools.run_protocol import POLICY_MODE
+
     t = _types()
     policy_ticks = [m.tick for m in (t.tick_telemetry_t.decode(d) for c, d in events if c == "HANDOFF_TELEMETRY")
                     if m.mode == POLICY_MODE]

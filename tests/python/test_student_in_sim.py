@@ -22,7 +22,6 @@ RUNTIME = REPO_ROOT / "build" / "release" / "runtime" / "handoff-runtime"
 BRIDGE = REPO_ROOT / "build" / "release" / "runtime" / "handoff-sim-bridge"
 POLICY_SECONDS = 1.0
 COMMAND = (0.3, 0.0, 0.1, 0.74, 0.25, 0.2, 0.1, 0.25, -0.2, 0.1)   # vx vy wz z pl(xyz) pr(xyz)
-POLICY_MODE = 2
 DECIMATION = 10
 
 
@@ -35,6 +34,8 @@ def _skip_unless_available():
 def test_random_student_runs_in_sim(tmp_path):
     _skip_unless_available()
     import torch
+
+    from handoff_tools.run_protocol import POLICY_MODE
 
     from handoff_training.export import export_actor
     from handoff_training.models.student import StudentActor

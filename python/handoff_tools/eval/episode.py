@@ -7,12 +7,10 @@ The loop reproduces `handoff sim --lockstep` without LCM, in one process:
     state is read, so sensors describe the state the controller sees);
   * motors: the bridge's law  tau = kp (q* - q) + kd (dq* - dq) + tau_ff  clamped at the
     effort limit, damping (-kd dq) until the first joint command;
-  * stand-up: `start` at t = 0, the controller's STAND_UP interpolation hanging on the
-    bridge's elastic band (spring-damper 10 kN/m, 1 kN s/m, 1 m above the start
-    pelvis), the band released on the tick the controller reports POLICY (what
-    `handoff sim` does with `band_off`);
-  * planner commands: `set_command` every 10 ticks (50 Hz of sim time), as
-    `handoff sim` publishes them; before POLICY it sends (0, 0, 0, hold[3:]).
+  * stand-up and commands: the run protocol of `handoff_tools.run_protocol`: `start` at
+    t = 0, the controller's STAND_UP interpolation hanging on the bridge's elastic band,
+    the band released on the tick the controller reports POLICY (what `handoff sim` does
+    with `band_off`), `set_command` at 50 Hz of sim time, (0, 0, 0, hold[3:]) before POLICY.
 
 An optional arm adapter (e.g. the differential-IK head, `ik_adapter.DiffIKArms`) runs
 at the policy rate and replaces the arm joints' position targets in the controller's
@@ -29,12 +27,13 @@ Everything is deterministic: same inputs -> bit-identical traces.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Protocol
 
 import numpy as np
 
+from handoff_tools import run_protocol
 from handoff_tools.errors import HandoffError
 from handoff_tools.geometry import quat_to_matrix, yaw_from_matrix
 from handoff_tools.paths import BUILD_DIR, ROBOT_YAML, SIM_RUNTIME_YAML
@@ -44,16 +43,8 @@ DEFAULT_RUNTIME_YAML = SIM_RUNTIME_YAML
 DEFAULT_SCENE_XML = BUILD_DIR / "scene" / "g1_scene.xml"
 EVAL_SCENE_XML = BUILD_DIR / "eval" / "g1_scene.xml"
 
-# The bridge's defaults (runtime/sim_bridge/mujoco_sim.hpp).
-BAND_STIFFNESS = 10000.0
-BAND_DAMPING = 1000.0
-BAND_HEIGHT = 1.0
-COMMAND_PERIOD_TICKS = 10          # 50 Hz of sim time at 500 Hz, as `handoff sim`
-POLICY_START_MARGIN_S = 10.0
 FALL_HEIGHT_M = 0.45               # pelvis below this = fallen
 WRIST_BODIES = ("left_wrist_yaw_link", "right_wrist_yaw_link")
-MODE_POLICY = 2
-MODE_DAMP = 3
 
 
 class EpisodeError(HandoffError, RuntimeError):
@@ -105,9 +96,10 @@ class EpisodeConfig:
     runtime_yaml: Path = DEFAULT_RUNTIME_YAML
     scene_xml: Path | None = None
     physics_hz: int = 500
-    band_stiffness: float = BAND_STIFFNESS
-    band_damping: float = BAND_DAMPING
-    band_height: float = BAND_HEIGHT
+    # The bridge's band (read from the bindings when a config is made).
+    band_stiffness: float = field(default_factory=lambda: run_protocol.BAND_STIFFNESS)
+    band_damping: float = field(default_factory=lambda: run_protocol.BAND_DAMPING)
+    band_height: float = field(default_factory=lambda: run_protocol.BAND_HEIGHT)
     fall_height_m: float = FALL_HEIGHT_M
     # One configured Controller per Episode, re-initialised by `activate()` each reset
     # (bit-identical trials, tests/python/test_eval_episode.py); False = configure a fresh
@@ -118,8 +110,8 @@ class EpisodeConfig:
     # loop `_tick()`. Same physics (trajectories agree to ~1e-13, tests/python/
     # test_eval_stepper.py) as long as the band's levelling torque is off, as below.
     cpp_stepper: bool = True
-    # The bridge's band also levels the pelvis during stand-up (MujocoSimOptions
-    # band_level_*: 300 N m/rad, 30 N m s/rad); the Python loop never had it, and the
+    # The bridge's band also levels the pelvis during stand-up (run_protocol's
+    # BAND_LEVEL_STIFFNESS, BAND_LEVEL_DAMPING); the Python loop never had it, and the
     # published eval numbers were produced without it, so it stays off here (0 = off).
     # With the bridge's values the robot enters POLICY at the same tick but in a different
     # posture, and the trials' drift/errors change by cm (C++ path only).
@@ -200,8 +192,8 @@ class Episode:
         self.wrist_command = (np.array(self.hold[4:7]), np.array(self.hold[7:10]))
         self.period_ns = int(round(1e9 / cfg.physics_hz))
         self.neg_effort = -self.effort
-        self.pre_policy_command = np.concatenate([[0.0, 0.0, 0.0], self.hold[3:]])
-        self._policy_mode = rt.SafetyMode.POLICY
+        self.pre_policy_command = np.array(run_protocol.pre_policy_command(self.hold))
+        self.command_period = run_protocol.command_period_ticks(cfg.physics_hz)
         self.ctl = None
         self.stepper = None
 
@@ -235,7 +227,7 @@ class Episode:
         self.band = True
         self.band_anchor = self.data.qpos[self.root_q:self.root_q + 3].copy() + [0, 0, self.cfg.band_height]
         self.policy_start_tick: int | None = None
-        self.command = np.concatenate([[0.0, 0.0, 0.0], self.hold[3:]])
+        self.command = self.pre_policy_command.copy()
         self.arm_q: np.ndarray | None = None
         if self.cfg.cpp_stepper:
             self._reset_stepper()
@@ -248,7 +240,7 @@ class Episode:
                 self.ctl, self.robot, str(self.scene_xml), rate_hz=float(cfg.physics_hz),
                 band_stiffness=cfg.band_stiffness, band_damping=cfg.band_damping, band_height=cfg.band_height,
                 band_level_stiffness=cfg.band_level_stiffness, band_level_damping=cfg.band_level_damping,
-                record_bodies=list(WRIST_BODIES), command_period_ticks=COMMAND_PERIOD_TICKS)
+                record_bodies=list(WRIST_BODIES), command_period_ticks=self.command_period)
             self._stepper_ctl = self.ctl
             if self.in_stepper_adapter:
                 self.adapter.attach(self.stepper, self.decimation)
@@ -301,10 +293,10 @@ class Episode:
         st.dq = dq
         st.tau = self.tau
         started = self.policy_start_tick is not None
-        if self.tick % COMMAND_PERIOD_TICKS == 0:
+        if self.tick % self.command_period == 0:
             self.ctl.set_command(self.command if started else self.pre_policy_command, t_ns)
         cmd = self.ctl.update(t_ns, period_ns, st)
-        if not started and self.ctl.mode == self._policy_mode:
+        if not started and int(self.ctl.mode) == run_protocol.POLICY_MODE:
             # `handoff sim` sends band_off when it sees POLICY; the bridge applies it before
             # the next physics step.
             self.policy_start_tick = self.tick
@@ -357,12 +349,12 @@ class Episode:
                  inputs: np.ndarray | None = None, command_at: Callable | None = None,
                  until_policy: bool = False) -> int:
         """`n` ticks of `_tick()`'s sequence, stepped in C++ between the points where Python
-        has work: a planner command every COMMAND_PERIOD_TICKS (when `command_at` is given),
+        has work: a planner command every `command_period` ticks (when `command_at` is given),
         the arm adapter every policy step, and the POLICY-entry tick (the stepper pauses there
         after controller.update so the adapter's first targets apply on that tick, as in
         `_tick()`). Rows i of buf (n x 19), modes, inputs (n x nu+6) get tick i.
         Returns the ticks run (fewer only with `until_policy`, which stops after the entry tick)."""
-        s, dec, cp = self.stepper, self.decimation, COMMAND_PERIOD_TICKS
+        s, dec, cp = self.stepper, self.decimation, self.command_period
         ad = None if self.in_stepper_adapter else self.adapter
         i = 0
         while i < n:
@@ -401,7 +393,8 @@ class Episode:
     def stand_up(self) -> None:
         """reset() then tick until POLICY (band released there). Raises if it never comes."""
         self.reset()
-        limit = int((self.controller_config.stand_up_duration_s + POLICY_START_MARGIN_S) * self.cfg.physics_hz)
+        deadline_s = run_protocol.stand_up_deadline_s(self.controller_config.stand_up_duration_s)
+        limit = int(deadline_s * self.cfg.physics_hz)
         if self.cfg.cpp_stepper:
             self._advance(limit + 1, until_policy=True)
             if self.policy_start_tick is None:
@@ -430,7 +423,7 @@ class Episode:
             t = t0 + (np.arange(n) + 1) / self.cfg.physics_hz
             return trace_from_buffer(t, buf, modes, self.cfg.fall_height_m)
         for i in range(n):
-            if command_at is not None and self.tick % COMMAND_PERIOD_TICKS == 0:
+            if command_at is not None and self.tick % self.command_period == 0:
                 self.set_command(command_at(self.policy_time))
             self._tick()
             if record:
@@ -458,7 +451,7 @@ def trace_from_buffer(t: np.ndarray, buf: np.ndarray, modes: np.ndarray, fall_he
     RT = np.transpose(R, (0, 2, 1))
     left = np.einsum("nij,nj->ni", RT, buf[:, 13:16] - pos)
     right = np.einsum("nij,nj->ni", RT, buf[:, 16:19] - pos)
-    fell = bool(np.any(pos[:, 2] < fall_height_m) or np.any(modes == MODE_DAMP))
+    fell = bool(np.any(pos[:, 2] < fall_height_m) or np.any(modes == run_protocol.DAMP_MODE))
     return Trace(t, pos.copy(), quat.copy(), twist, left, right, modes, fell)
 
 

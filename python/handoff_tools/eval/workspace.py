@@ -187,7 +187,7 @@ def workspace_trial(episode, trial_id: str, set_name: str, index: int, left, rig
     left, right = np.asarray(left, float), np.asarray(right, float)
     episode.stand_up()
     hold = episode.hold
-    episode.set_command(np.concatenate([[0.0, 0.0, 0.0], hold[3:]]))
+    episode.set_command(episode.pre_policy_command)     # the warm-up keeps the stand-up command
     warm = episode.run(protocol.warmup_s)
     reference = warm.base_pos[-1, :2]
     final = np.concatenate([[0.0, 0.0, 0.0, hold[3]], left, right])

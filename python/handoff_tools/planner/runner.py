@@ -43,8 +43,8 @@ from handoff_tools.planner.pose2d import Pose2D, wrap_angle
 from handoff_tools.planner.tasks import GoTo, Hand, HandOff, Pick, Place, Plan
 from handoff_tools.planner.skills import _hands
 from handoff_tools.planner.waypoint_tracker import TrackerConfig, VelocityLimits, Waypoint, WaypointTracker
+from handoff_tools.run_protocol import COMMAND_PERIOD_S
 
-PERIOD_S = 0.02  # the controller's command rate
 # Phases whose wrist targets sit at the object or the place spot (the rest are body-relative).
 WORLD_ANCHORED = {sk.Phase.SQUAT, sk.Phase.REACH, sk.Phase.APPROACH, sk.Phase.GRASP, sk.Phase.LIFT,
                   sk.Phase.ABOVE, sk.Phase.LOWER, sk.Phase.RELEASE, sk.Phase.RETREAT}
@@ -307,7 +307,7 @@ class PlanRunner:
         for i, hand in enumerate((Hand.LEFT, Hand.RIGHT)):
             if self.grips[i]:
                 target = target.with_hand(hand, start.wrist(hand))
-        steps = max(1, int(round(self.cfg.hold_s / PERIOD_S)))
+        steps = max(1, int(round(self.cfg.hold_s / COMMAND_PERIOD_S)))
         for k in range(1, steps + 1):
             s = sk.min_jerk(k / steps)
             self.upper = sk.UpperBodyCommand(start.z + s * (target.z - start.z), sk._blend(start.left, target.left, s),
@@ -373,7 +373,7 @@ class PlanRunner:
 
     # -------------------------------------------------------------- walking
     def _settle(self, seconds: float) -> Iterator[Output]:
-        for _ in range(max(1, int(round(seconds / PERIOD_S)))):
+        for _ in range(max(1, int(round(seconds / COMMAND_PERIOD_S)))):
             yield self._out()
 
     def _walk_to(self, query: str, stand_off: float, lateral: float, phase: str,
@@ -477,11 +477,11 @@ class PlanRunner:
         frames = sk.keyframes(skill, start, skill_cfg)
         for frame in frames:
             self._begin_phase(f"{name}:{frame.phase.value}")
-            steps = max(1, int(round(frame.duration_s / PERIOD_S)))
+            steps = max(1, int(round(frame.duration_s / COMMAND_PERIOD_S)))
             for k in range(1, steps + 1):
                 if during and frame.phase in during:
                     during[frame.phase]()
-                cmd = sk.command_at(skill, frame.phase, k * PERIOD_S, start, skill_cfg)
+                cmd = sk.command_at(skill, frame.phase, k * COMMAND_PERIOD_S, start, skill_cfg)
                 self.upper = cmd
                 self.grips = [cmd.grip_left, cmd.grip_right]
                 if anchor is not None and frame.phase in WORLD_ANCHORED:
@@ -518,7 +518,7 @@ class PlanRunner:
         for h in (Hand.LEFT, Hand.RIGHT) if free_too else _hands(hand):
             hold = self.cfg.skill.hold(h)
             target = target.with_hand(h, (float(hold[0]), float(hold[1]), height))
-        steps = int(round(self.cfg.raise_s / PERIOD_S))
+        steps = int(round(self.cfg.raise_s / COMMAND_PERIOD_S))
         for k in range(1, steps + 1):
             s = sk.min_jerk(k / steps)
             self.upper = sk.UpperBodyCommand(start.z, sk._blend(start.left, target.left, s),
@@ -699,7 +699,7 @@ class PlanRunner:
         self._begin_phase(f"{name}:{phase.value}")
         start = self.upper
         self.grips = [target.grip_left, target.grip_right]
-        steps = max(1, int(round(duration / PERIOD_S)))
+        steps = max(1, int(round(duration / COMMAND_PERIOD_S)))
         for k in range(1, steps + 1):
             s = sk.min_jerk(k / steps)
             self.upper = sk.UpperBodyCommand(start.z + s * (target.z - start.z), sk._blend(start.left, target.left, s),
@@ -716,11 +716,11 @@ class PlanRunner:
         corr = np.zeros(3)
         r = 0 if receiver is Hand.LEFT else 1
         self._begin_phase("hand_off:receive")
-        ramp = max(1, int(round(receive_s / PERIOD_S)))
-        limit = ramp + int(round(cfg.handoff_servo_timeout_s / PERIOD_S))
+        ramp = max(1, int(round(receive_s / COMMAND_PERIOD_S)))
+        limit = ramp + int(round(cfg.handoff_servo_timeout_s / COMMAND_PERIOD_S))
         settled, k, error = 0, 0, float("inf")
         closing_at = None
-        grasp_steps = max(1, int(round(grasp_s / PERIOD_S)))
+        grasp_steps = max(1, int(round(grasp_s / COMMAND_PERIOD_S)))
         while True:
             k += 1
             palms = self._palms()

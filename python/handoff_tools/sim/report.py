@@ -2,7 +2,7 @@
 
 Time base: the sim time of the latest robot_state_t seen in the log (the bridge's
 clock), so lockstep and free-running runs read the same way. "After stand-up" means
-from the first tick the runtime reports POLICY mode (tick_telemetry_t.mode == 2).
+from the first tick the runtime reports POLICY mode (tick_telemetry_t.mode == run_protocol.POLICY_MODE).
 """
 
 from __future__ import annotations
@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 
 from handoff_tools.geometry import tilt_and_yaw  # re-exported: sim/run.py imports it from here
+from handoff_tools import run_protocol
 from handoff_tools.lcm_types import handoff_lcm
 
 FALL_HEIGHT_M = 0.4
 FALL_TILT_RAD = 1.0
-POLICY_MODE = 2          # SafetyMode::kPolicy (values are stable: they go into logs)
 SERIES_PERIOD_S = 0.02   # the report's time series are sampled at the policy rate
 
 
@@ -107,7 +107,7 @@ def read_log(path: str | Path, topics: Topics = Topics()) -> LogSummary:
                 msg = types.tick_telemetry_t.decode(event.data)
                 summary.tick_us.append(float(msg.tick_us))
                 summary.overruns = max(summary.overruns, int(msg.overruns))
-                if policy_tick is None and msg.mode == POLICY_MODE:
+                if policy_tick is None and msg.mode == run_protocol.POLICY_MODE:
                     policy_tick = (int(msg.tick), now)
             elif event.channel == topics.safety_event:
                 msg = types.safety_event_t.decode(event.data)

@@ -49,9 +49,10 @@ from handoff_tools.paths import BUILD_DIR, CONFIG_DIR, DATA_ROOT, INSTALLED, REP
 from handoff_tools.policy.contract import COMMAND_NAMES, ContractError, PolicyContract, load_contract
 from handoff_tools.policy.registry import resolve_policy
 from handoff_tools.robot.config import ConfigError, RobotConfig, load_robot
+from handoff_tools import run_protocol
 from handoff_tools.sim.commands import (CommandError, CommandSource, FixedCommand, KeyboardCommand, Schedule,
                                         load_schedule, parse_command_text)
-from handoff_tools.sim.report import POLICY_MODE, Topics
+from handoff_tools.sim.report import Topics
 from handoff_tools.sim.view import add_view_arguments
 
 
@@ -77,11 +78,9 @@ DEFAULT_RUNTIME_CONFIG = CONFIG_DIR / "runtime" / "sim.yaml"
 DDS_RUNTIME_CONFIG = CONFIG_DIR / "runtime" / "sim_dds.yaml"
 TRANSPORTS = ("lcm", "dds")
 DEFAULT_LOG = BUILD_DIR / "sim" / "last_run.lcmlog"
-COMMAND_PERIOD_S = 0.02          # planner command rate: 50 Hz of sim time
 PROGRESS_PERIOD_S = 1.0          # one progress line per sim second
 FIRST_STATE_TIMEOUT_S = 20.0     # wall time to wait for the bridge's first state
 STALL_TIMEOUT_S = 5.0            # wall time without a new state -> error
-POLICY_START_MARGIN_S = 10.0     # sim time beyond the stand-up duration to reach POLICY
 STOP_TIMEOUT_S = 5.0
 PHYSICS_HZ_RANGE = (100, 10000)
 # The id `handoff sim` sends as command_t / operator_t `source`: fixed, so lockstep logs replay
@@ -670,14 +669,15 @@ class SimSession:
         # telemetry (ticks, not wall time) and never happens in a run where nothing was lost.
         resend = (now_wall - st.start_sent_wall > 0.5 if not self.opts.lockstep else
                   self.telemetry_tick >= st.start_sent_tick + START_RESEND_TICKS)
-        if not st.operator_in_charge and self.mode in (None, 0) and (st.start_sent_wall < 0 or resend):
+        if not st.operator_in_charge and self.mode in (None, run_protocol.PASSIVE_MODE) and \
+                (st.start_sent_wall < 0 or resend):
             self._publish_operator("start", utime)
             st.start_sent_wall = now_wall
             st.start_sent_tick = int(msg.tick)
             if not st.announced_standing:
                 print("[sim] standing up on the support band...", flush=True)
                 st.announced_standing = True
-        if self.policy_start_t is None and self.mode == POLICY_MODE:
+        if self.policy_start_t is None and self.mode == run_protocol.POLICY_MODE:
             self.policy_start_t = t
             self._publish_operator("band_off", utime)
             c = source.command_at(0.0)
@@ -687,12 +687,13 @@ class SimSession:
             st.next_progress_t = t + PROGRESS_PERIOD_S
         command_due = self.opts.lockstep or t >= st.next_command_t
         if self.policy_start_t is None:
-            if not st.operator_in_charge and t - st.first_state_t > self.stand_up_s + POLICY_START_MARGIN_S:
-                raise SimError(f"the runtime did not enter POLICY mode within "
-                               f"{self.stand_up_s + POLICY_START_MARGIN_S:.0f} s of sim time (mode {self.mode})")
+            deadline = run_protocol.stand_up_deadline_s(self.stand_up_s)
+            if not st.operator_in_charge and t - st.first_state_t > deadline:
+                raise SimError(f"the runtime did not enter POLICY mode within {deadline:.0f} s of sim time "
+                               f"(mode {self.mode})")
             if command_due:
-                self._publish_command((0.0, 0.0, 0.0) + tuple(self.p.contract.command.hold[3:]), utime)
-                st.next_command_t = t + COMMAND_PERIOD_S
+                self._publish_command(run_protocol.pre_policy_command(self.p.contract.command.hold), utime)
+                st.next_command_t = t + run_protocol.COMMAND_PERIOD_S
             return False
         t_policy = t - self.policy_start_t
         command = source.command_at(t_policy)
@@ -706,7 +707,7 @@ class SimSession:
             st.damp_ticks_left = LOCKSTEP_DAMP_TICKS
         if command_due:
             self._publish_command(command, utime)
-            st.next_command_t = t + COMMAND_PERIOD_S
+            st.next_command_t = t + run_protocol.COMMAND_PERIOD_S
         if self.opts.progress:
             self._accumulate_velocity(msg)
             if t >= st.next_progress_t and st.damp_ticks_left < 0:

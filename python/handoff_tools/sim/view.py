@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from handoff_tools.errors import HandoffError
+from handoff_tools.run_protocol import mode_name
 
 VIEW_FD_ENV = "HANDOFF_VIEW_FD"          # the pipe's write end, inherited by the netns session
 DEFAULT_VIEW_PORT = 8080
@@ -47,24 +48,10 @@ MAGIC = b"HVF2"
 _HEADER = struct.Struct("<4sdiHHH")      # magic, sim time, mode, len(command), len(q), objects
 _LENGTH = struct.Struct("<I")
 _STRLEN = struct.Struct("<H")
-# SafetyMode values (stable: they are logged); the bindings are the source when built.
-_MODE_NAMES_FALLBACK = {0: "PASSIVE", 1: "STAND_UP", 2: "POLICY", 3: "DAMP"}
 
 
 class ViewError(HandoffError, RuntimeError):
     """The viewer could not start (port taken, viser missing); the message says why."""
-
-
-def mode_name(mode: int) -> str:
-    if mode < 0:
-        return "unknown"
-    try:
-        from handoff_tools._runtime import SafetyMode
-
-        names = {int(v): k for k, v in SafetyMode.__members__.items()}
-    except ImportError:
-        names = _MODE_NAMES_FALLBACK
-    return names.get(int(mode), f"mode {mode}")
 
 
 # ----------------------------------------------------------------------------- frames

@@ -6,10 +6,8 @@ from __future__ import annotations
 
 from handoff_tools.planner.runner import Observation, Output
 from handoff_tools.geometry import yaw_from_quat
+from handoff_tools import run_protocol
 from handoff_tools.tasks.trial import object_states
-
-# The bridge's band levelling (MujocoSimOptions), so stand-up matches `handoff sim`.
-BAND_LEVEL = (300.0, 30.0)
 
 
 class InProcessWorld:
@@ -19,8 +17,10 @@ class InProcessWorld:
         from handoff_tools.eval.episode import Episode, EpisodeConfig
 
         self._mj = mujoco
-        self.episode = Episode(EpisodeConfig(policy=policy, scene_xml=scene_xml, band_level_stiffness=BAND_LEVEL[0],
-                                             band_level_damping=BAND_LEVEL[1]))
+        # The bridge's band levelling as well, so stand-up matches `handoff sim`.
+        self.episode = Episode(EpisodeConfig(policy=policy, scene_xml=scene_xml,
+                                             band_level_stiffness=run_protocol.BAND_LEVEL_STIFFNESS,
+                                             band_level_damping=run_protocol.BAND_LEVEL_DAMPING))
         self.model = self.episode.model
         self.data = mujoco.MjData(self.model)
         self.joint_names = list(self.episode.robot.joint_names)
@@ -49,14 +49,15 @@ class InProcessWorld:
 
     def advance(self) -> None:
         self._qpos_before = self.stepper.qpos
-        self.episode.run(0.02, record=False)
+        self.episode.run(run_protocol.COMMAND_PERIOD_S, record=False)
 
     def push(self, force, duration_s: float) -> None:
         self.stepper.push([float(f) for f in force], float(duration_s))
 
     def objects(self):
         held = (self.stepper.held(0), self.stepper.held(1))
-        return object_states(self.model, self.stepper.qpos, self._qpos_before, 0.02, held, self.object_names)
+        return object_states(self.model, self.stepper.qpos, self._qpos_before, run_protocol.COMMAND_PERIOD_S, held,
+                             self.object_names)
 
     def close(self) -> None:
         pass

@@ -22,7 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from handoff_tools.planner.runner import PERIOD_S, Observation, Output
+from handoff_tools.planner.runner import Observation, Output
+from handoff_tools.run_protocol import COMMAND_PERIOD_S, pre_policy_command
 from handoff_tools.sim.run import SimError, SimOptions, SimSession, prepare
 from handoff_tools.tasks.catalog import ObjectState
 from handoff_tools.geometry import yaw_from_quat
@@ -61,7 +62,7 @@ class LcmWorld:
                              netns="inside", scene_xml=str(scene_xml), progress=False)
         prepared = prepare(options)
         self.hold = tuple(prepared.contract.command.hold)
-        self.source = PlannerCommand((0.0, 0.0, 0.0) + self.hold[3:])
+        self.source = PlannerCommand(pre_policy_command(self.hold))
         self.session = SimSession(prepared)
         self.model = mujoco.MjModel.from_xml_path(str(scene_xml))
         self.data = mujoco.MjData(self.model)
@@ -159,7 +160,7 @@ class LcmWorld:
     def advance(self) -> None:
         s = self.session
         self._objects_before = self._objects_for(s.next_state)
-        target = self._policy_time(s.next_state) + PERIOD_S - 0.5 / s.opts.physics_hz
+        target = self._policy_time(s.next_state) + COMMAND_PERIOD_S - 0.5 / s.opts.physics_hz
         if not s.pump(stop_before=lambda msg: self._policy_time(msg) >= target):
             raise SimError("the sim session ended during the trial")
 
@@ -175,7 +176,7 @@ class LcmWorld:
         for name, pose in zip(now.names, now.pose):
             p = np.asarray(pose[:3], float)
             p0 = np.asarray(before.get(name, pose)[:3], float)
-            out[name] = ObjectState(p, float(np.linalg.norm(p - p0) / PERIOD_S), name in held,
+            out[name] = ObjectState(p, float(np.linalg.norm(p - p0) / COMMAND_PERIOD_S), name in held,
                                     tuple(float(v) for v in pose[3:7]))
         return out
 

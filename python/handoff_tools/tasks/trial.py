@@ -23,6 +23,7 @@ from handoff_tools.planner.perception import Perception, PerceptionConfig
 from handoff_tools.planner.reasoner import Reasoner
 from handoff_tools.planner.runner import Observation, Output, PlanRunner, RunnerConfig
 from handoff_tools.planner.waypoint_tracker import TrackerConfig, VelocityLimits
+from handoff_tools.run_protocol import COMMAND_PERIOD_S
 from handoff_tools.tasks.catalog import ObjectState, TaskSpec, judge
 from handoff_tools.tasks.scenes import TaskScene
 
@@ -112,7 +113,7 @@ def run_trial(world: World, spec: TaskSpec, scene: TaskScene, seed: int, instruc
             result.plan = [format_task(t) for t in plan.tasks]
             runner = PlanRunner(plan, perception, world.joint_names, cfg, limits)
         obs = world.observe()
-        hold_ticks = int(2.0 / 0.02)
+        hold_ticks = int(2.0 / COMMAND_PERIOD_S)
         while True:
             if runner is not None:
                 out = runner.step(obs)
@@ -139,7 +140,7 @@ def run_trial(world: World, spec: TaskSpec, scene: TaskScene, seed: int, instruc
             if obs.t > spec.time_limit_s:
                 break
         # Let the object come to rest before judging it.
-        for _ in range(int(0.5 / 0.02)):
+        for _ in range(int(0.5 / COMMAND_PERIOD_S)):
             world.send(runner._hold_output() if runner is not None else out)
             world.advance()
         obs = world.observe()

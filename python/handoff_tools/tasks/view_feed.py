@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from handoff_tools import run_protocol
 from handoff_tools.planner.png import encode_png
-from handoff_tools.sim.report import POLICY_MODE
 from handoff_tools.sim.view import FRAME_PERIOD_S, Frame, FramePublisher, encode_frame
 
 IMAGES_KEPT = 3      # the newest few: the viewer may still be reading the one before the last
@@ -34,7 +34,7 @@ class TaskViewFeed:
         self.next_frame = self.next_image = 0.0
         self.images_written = 0
         self.image_path = ""
-        self.mode = POLICY_MODE          # a trial runs under the policy from its first step
+        self.mode = run_protocol.POLICY_MODE     # a trial runs under the policy from its first step
         self._layout = None
         self._head = None
 
