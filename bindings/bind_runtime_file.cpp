@@ -12,6 +12,7 @@ using handoff::RuntimeFile;
 void bind_runtime_file(py::module_& m) {
   using handoff::lcm_transport::LcmTopics;
   py::class_<LcmTopics>(m, "LcmTopics")
+      .def(py::init<>(), "The topic names a runtime YAML without `topics:` gets.")
       .def_readonly("command", &LcmTopics::command)
       .def_readonly("robot_state", &LcmTopics::robot_state)
       .def_readonly("joint_command", &LcmTopics::joint_command)

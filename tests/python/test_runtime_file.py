@@ -112,3 +112,14 @@ def test_the_readers_take_their_settings_from_the_loaded_file(tmp_path):
     assert (topics.telemetry, rate) == ("MY_TELEMETRY", 250.0)
     args.runtime_config = str(tmp_path / "absent.yaml")      # no file: the defaults, as before
     assert _inputs(args) == (Topics(), 500.0)
+
+
+def test_the_python_fallbacks_without_a_file_are_the_loaders_defaults():
+    # log and report readers given no runtime YAML fall back to these; they import without the
+    # bindings, so they keep literal copies, held equal to the runtime's own defaults here.
+    from handoff_tools.log.summary import DEFAULT_TRACKER_RATE_HZ
+    from handoff_tools.sim.report import Topics
+
+    topics = rt.LcmTopics()
+    assert Topics() == Topics.from_runtime_file(type("F", (), {"topics": topics})())
+    assert DEFAULT_TRACKER_RATE_HZ == rt.ControllerConfig().tracker_rate_hz

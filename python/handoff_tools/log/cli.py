@@ -23,12 +23,13 @@ def add_log_commands(log_sub, default_runtime_config: str) -> None:
 
 
 def _inputs(args):
+    from handoff_tools.log.summary import DEFAULT_TRACKER_RATE_HZ
     from handoff_tools.sim.report import Topics
 
     if not Path(args.log).is_file():
         raise FileNotFoundError(f"log not found: {args.log}")
     if not Path(args.runtime_config).exists():
-        return Topics(), 500.0
+        return Topics(), DEFAULT_TRACKER_RATE_HZ
     from handoff_tools import _runtime as rt
 
     runtime_file = rt.RuntimeFile.load(str(args.runtime_config))

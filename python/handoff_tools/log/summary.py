@@ -32,6 +32,7 @@ from handoff_tools.sim.report import Topics, build_report, plot_velocity, read_l
 
 DAMP_MODE_NAME = "DAMP"
 GAP_FACTOR = 1.5
+DEFAULT_TRACKER_RATE_HZ = 500.0  # the controller's default, for a log read without its runtime YAML
 LCM_SYNC_WORD = b"\xed\xa1\xda\x01"     # every event of an LCM log starts with it (big-endian)
 TEXT_REASONS = 20                          # reason groups the text summary lists
 TEXT_TRANSITIONS = 50                      # transitions the text summary lists one by one
@@ -130,7 +131,7 @@ def _tick_gaps(ticks: list[int]) -> dict:
             "largest": max((b - a - 1 for a, b in gaps), default=0), "first": [list(g) for g in gaps[:5]]}
 
 
-def summarize_log(path: str | Path, topics: Topics = Topics(), tracker_rate_hz: float = 500.0) -> dict:
+def summarize_log(path: str | Path, topics: Topics = Topics(), tracker_rate_hz: float = DEFAULT_TRACKER_RATE_HZ) -> dict:
     timing = read_timing(path, topics)         # first: it refuses a file that is not a log
     physics = read_log(path, topics)           # sim/report.py's decoding
     period_us = 1e6 / tracker_rate_hz
@@ -175,7 +176,7 @@ def summarize_log(path: str | Path, topics: Topics = Topics(), tracker_rate_hz: 
 
 
 def plot_log(path: str | Path, out: str | Path, topics: Topics = Topics(),
-             tracker_rate_hz: float = 500.0) -> list[Path]:
+             tracker_rate_hz: float = DEFAULT_TRACKER_RATE_HZ) -> list[Path]:
     """OUT.png: commanded vs realized velocity (sim/report.py's plot; needs robot_state_t);
     OUT_timing.png: controller tick time and telemetry period over the run against the tick
     budget (one tracker period), and the tick-time distribution."""
