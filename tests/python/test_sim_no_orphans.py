@@ -104,3 +104,25 @@ def test_sigterm_to_the_process_group_stops_everything_and_closes_the_log(tmp_pa
                             capture_output=True, text=True, cwd=REPO_ROOT, env=env, timeout=120)
     assert report.returncode == 0, report.stderr
     assert '"policy_started"' in report.stdout
+
+
+@pytest.mark.parametrize("to_group", [False, True], ids=["sigint-to-the-cli-alone", "ctrl-c-to-the-group"])
+def test_sigint_stops_the_run_once_and_leaves_no_process(tmp_path, to_group):
+    # A terminal's Ctrl-C reaches every process of the group; a supervisor's `kill -INT` only the
+    # CLI, whose private-network re-exec must pass it on (it used to wait for the run to end).
+    marker = uuid.uuid4().hex
+    proc, log, lines = _start(tmp_path, marker)
+    if to_group:
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=30)
+    time.sleep(0.5)               # the reader thread drains the pipe
+    out = b"".join(lines)
+    assert proc.returncode == 128 + signal.SIGINT, out.decode(errors="replace")[-2000:]
+    assert b"stopped by SIGINT" in out and b"Traceback" not in out, out.decode(errors="replace")[-2000:]
+    assert _wait_gone(marker) == {}
+    env = dict(os.environ, PYTHONPATH=str(REPO_ROOT / "python"))
+    report = subprocess.run([sys.executable, "-m", "handoff_tools.cli", "log", "report", str(log)],
+                            capture_output=True, text=True, cwd=REPO_ROOT, env=env, timeout=120)
+    assert report.returncode == 0, report.stderr

@@ -117,8 +117,10 @@ def die_with_parent(parent_pid: int | None = None) -> None:
 
 @contextlib.contextmanager
 def stop_on_signals():
-    """SIGTERM/SIGHUP (what `timeout`, CI and a closed terminal send) unwind like Ctrl-C, so the
-    session's `finally` damps and stops the children and closes the log."""
+    """SIGINT, SIGTERM and SIGHUP (Ctrl-C; what `timeout`, CI and a closed terminal send) unwind
+    the session once, so its `finally` damps and stops the children and closes the log; the
+    copies that follow (a terminal's Ctrl-C reaches every process of the group, and the netns
+    parent forwards its own) are ignored instead of cutting that clean-up short."""
     fired = []
 
     def handler(signum, frame):
@@ -130,7 +132,7 @@ def stop_on_signals():
         fired.append(signum)
         raise SimInterrupted(signum)
 
-    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGTERM, signal.SIGHUP)}
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     for sig in previous:
         signal.signal(sig, handler)
     try:
@@ -376,7 +378,10 @@ def run_in_private_netns(argv: list[str], view_fd: int | None = None) -> int:
             try:
                 rc = child.wait()
                 return 128 - rc if rc < 0 else rc     # killed by a signal: the shell's 128 + N
-            except KeyboardInterrupt:      # Ctrl-C reached the inner session too; let it finish
+            except KeyboardInterrupt:
+                # A terminal's Ctrl-C reached the inner session too (it ignores this copy); a
+                # SIGINT sent to this process alone would otherwise never stop the run.
+                forward(signal.SIGINT, None)
                 continue
     finally:
         for sig, old in previous.items():
