@@ -48,8 +48,10 @@ def _start(tmp_path, marker):
     log = tmp_path / "run.lcmlog"
     argv = [sys.executable, "-m", "handoff_tools.cli", "sim", "--lockstep", "--duration", "120",
             "--log", str(log)]
+    # SIGINT at its default, as under a terminal: a pytest-xdist worker ignores it, and an
+    # ignored SIGINT is inherited across exec.
     proc = subprocess.Popen(argv, cwd=REPO_ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     lines: list[bytes] = []
     threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, b"")), daemon=True).start()
     deadline = time.monotonic() + 90
