@@ -184,7 +184,7 @@ void RigidTree::com_jacobian(double* jacp) const {
   const double total = subtree_mass_[root_];
   for (int k = root_ + 1; k < end_[root_]; ++k) {
     if (dof_[k] < 0) continue;
-    const Eigen::Vector3d v = (subtree_mass_[k] / total) * axis_[k].cross(com_sub_[k] - anchor_[k]);
+    const Eigen::Vector3d v = com_jacobian_column(k, total);
     for (int a = 0; a < 3; ++a) jacp[a * nv_ + dof_[k]] = v[a];
   }
   const Eigen::Vector3d r = com_sub_[root_] - xpos_[root_];

@@ -65,6 +65,11 @@ class RigidTree {
   // Jacobian of the tree's centre of mass (row-major 3 x nv, as mj_jacSubtreeCom of the root);
   // needs subtree_com(root()).
   void com_jacobian(double* jacp) const;
+  // The column of that Jacobian for hinge body b: its subtree's share of `total_mass` moving
+  // about the hinge; needs subtree_com(b).
+  Eigen::Vector3d com_jacobian_column(int b, double total_mass) const {
+    return (subtree_mass_[b] / total_mass) * axis_[b].cross(com_sub_[b] - anchor_[b]);
+  }
   // Generalized force of gravity as MuJoCo's bias at zero velocity (qfrc_bias, nv; DoFs
   // outside the tree untouched); needs subtree_com(root()).
   void gravity_bias(double* qfrc) const;

@@ -296,9 +296,7 @@ void StanceSolver::evaluate(double z, const Vector& x, bool lean, Vector* r, Mat
     (*J)(12 + a, 14) = pitch[a];
   }
   for (int k = 0; k < 12; ++k) {
-    const int b = leg_body_of_[k];
-    const Eigen::Vector3d v =
-        (tree_.subtree_mass(b) / total) * tree_.axis(b).cross(tree_.subtree_com_of(b) - tree_.anchor(b));
+    const Eigen::Vector3d v = tree_.com_jacobian_column(leg_body_of_[k], total);
     (*J)(12, 2 + k) = v[0];
     (*J)(13, 2 + k) = v[1];
   }
