@@ -1,6 +1,7 @@
 #include "ik/box_qp.hpp"
 
 #include <algorithm>
+#include <cmath>
 
 namespace handoff {
 
@@ -14,6 +15,7 @@ BoxQp::Status BoxQp::solve(const Matrix& H, const Vector& g, const Vector& lb, c
   // inside their limits); clamped variables start in the working set.
   x_.resize(n);
   state_.resize(n);
+  gradient_.resize(n);
   for (int i = 0; i < n; ++i) {
     x_[i] = std::clamp(0.0, lb[i], ub[i]);
     state_[i] = (lb[i] == ub[i] || (x_[i] == lb[i] && lb[i] > 0.0)) ? -1 : (x_[i] == ub[i] && ub[i] < 0.0 ? 1 : 0);
@@ -31,20 +33,40 @@ BoxQp::Status BoxQp::solve(const Matrix& H, const Vector& g, const Vector& lb, c
     }
     bool blocked = false;
     if (nf > 0) {
-      h_free_.resize(nf, nf);
-      rhs_.resize(nf);
       for (int a = 0; a < nf; ++a) {
         const int i = free_[a];
         double r = -g[i];
         for (int j = 0; j < n; ++j) {
           if (state_[j] != 0) r -= H(i, j) * x_[j];
         }
-        rhs_[a] = r;
-        for (int b = 0; b < nf; ++b) h_free_(a, b) = H(i, free_[b]);
+        y_[a] = r;
       }
-      llt_.compute(h_free_);
-      if (llt_.info() != Eigen::Success) return Status::kNotConverged;  // H not positive definite
-      y_ = llt_.solve(rhs_);
+      // Cholesky H_FF = L L^T, then L L^T y = rhs: plain loops, as the blocks are a few
+      // variables (Eigen's dynamic-size kernels cost more than the arithmetic here).
+      for (int a = 0; a < nf; ++a) {
+        double* la = &chol_[a * nf];
+        for (int b = 0; b < a; ++b) {
+          const double* lb_row = &chol_[b * nf];
+          double v = H(free_[a], free_[b]);
+          for (int k = 0; k < b; ++k) v -= la[k] * lb_row[k];
+          la[b] = v * inv_diag_[b];
+        }
+        double v = H(free_[a], free_[a]);
+        for (int k = 0; k < a; ++k) v -= la[k] * la[k];
+        if (!(v > 0.0)) return Status::kNotConverged;  // H not positive definite
+        la[a] = std::sqrt(v);
+        inv_diag_[a] = 1.0 / la[a];  // one division per row: the solves multiply
+      }
+      for (int a = 0; a < nf; ++a) {
+        double v = y_[a];
+        for (int k = 0; k < a; ++k) v -= chol_[a * nf + k] * y_[k];
+        y_[a] = v * inv_diag_[a];
+      }
+      for (int a = nf - 1; a >= 0; --a) {
+        double v = y_[a];
+        for (int k = a + 1; k < nf; ++k) v -= chol_[k * nf + a] * y_[k];
+        y_[a] = v * inv_diag_[a];
+      }
       // Step from x_F towards y, stopping at the first bound crossed.
       double alpha = 1.0;
       int block = -1, block_side = 0;
@@ -73,8 +95,11 @@ BoxQp::Status BoxQp::solve(const Matrix& H, const Vector& g, const Vector& lb, c
     if (blocked) continue;
     // Subspace minimiser: optimal iff every fixed variable's multiplier has the right sign
     // (gradient >= 0 at a lower bound, <= 0 at an upper bound).
-    gradient_.noalias() = H * x_;
-    gradient_ += g;
+    for (int i = 0; i < n; ++i) {
+      double v = g[i];
+      for (int j = 0; j < n; ++j) v += H(i, j) * x_[j];
+      gradient_[i] = v;
+    }
     int release = -1;
     double worst = 1e-13 * (1.0 + g_max + h_max * x_.cwiseAbs().maxCoeff());
     for (int i = 0; i < n; ++i) {

@@ -10,6 +10,8 @@
 // so solving does not allocate.
 #pragma once
 
+#include <array>
+
 #include <Eigen/Dense>
 
 namespace handoff {
@@ -27,10 +29,11 @@ class BoxQp {
   int iterations() const { return iterations_; }
 
  private:
-  Matrix h_free_;
-  Vector rhs_, y_, x_, gradient_;
+  Vector x_, gradient_;
+  std::array<double, kMaxVars> y_{};                   // the free variables' minimiser
+  std::array<double, kMaxVars> inv_diag_{};            // 1 / the factor's diagonal
+  std::array<double, kMaxVars * kMaxVars> chol_{};     // Cholesky factor of H_FF, row-major, nf x nf
   Eigen::Matrix<int, Eigen::Dynamic, 1, 0, kMaxVars, 1> state_, free_;  // state: 0 free, -1 at lb, +1 at ub
-  Eigen::LLT<Matrix> llt_;
   int iterations_ = 0;
 };
 

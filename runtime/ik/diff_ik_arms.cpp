@@ -83,14 +83,47 @@ DiffIkArms::DiffIkArms(const mjModel* model, const std::vector<std::string>& mot
   }
   qpos_.assign(model_->qpos0, model_->qpos0 + model_->nq);
   jacp_.assign(3 * model_->nv, 0.0);
-  qvel_.assign(model_->nv, 0.0);
   q_call_.assign(model_->nq, 0.0);
   output_.assign(arm_motor_indices_.size(), 0.0);
   filtered_.assign(arm_motor_indices_.size(), 0.0);
-  H_.resize(nv, nv);
-  g_.resize(nv);
-  lb_.resize(nv);
-  ub_.resize(nv);
+  // The QP splits into independent blocks: H couples two variables only through a wrist both
+  // move (the damping and posture terms are diagonal, the limits a box). Variables moving the
+  // same wrist are one block; those moving neither wrist form one more.
+  std::vector<int> mask(nv, 0);
+  for (int a = 0; a < nv; ++a) {
+    const int b = model_->dof_bodyid[var_dof_[a]];
+    for (int w = 0; w < 2; ++w) {
+      for (int k = wrist_body_[w]; k > 0; k = model_->body_parentid[k]) {
+        if (k == b) mask[a] |= 1 << w;
+      }
+    }
+  }
+  const bool shared = std::find(mask.begin(), mask.end(), 3) != mask.end();
+  var_block_.assign(nv, 0);
+  var_local_.assign(nv, 0);
+  std::array<int, 4> block_of{-1, -1, -1, -1};
+  for (int a = 0; a < nv; ++a) {
+    const int key = shared && mask[a] != 0 ? 3 : mask[a];
+    if (block_of[key] < 0) {
+      block_of[key] = static_cast<int>(blocks_.size());
+      blocks_.emplace_back();
+    }
+    Block& block = blocks_[block_of[key]];
+    var_block_[a] = block_of[key];
+    var_local_[a] = static_cast<int>(block.vars.size());
+    block.vars.push_back(a);
+    for (int w = 0; w < 2; ++w) {
+      if (mask[a] & (1 << w)) wrist_vars_[w].push_back(a);
+    }
+  }
+  for (Block& block : blocks_) {
+    const int m = static_cast<int>(block.vars.size());
+    block.H.resize(m, m);
+    block.g.resize(m);
+    block.lb.resize(m);
+    block.ub.resize(m);
+    block.dq.resize(m);
+  }
   dq_.resize(nv);
   reset(nullptr);
 }
@@ -167,44 +200,54 @@ const std::vector<double>& DiffIkArms::step(const double* q_motor) {
     const double worst = std::max(e[0].norm(), e[1].norm());
     if (worst < c.pos_tol || previous - worst < c.stall_tol) break;
     previous = worst;
-    // Objective and limit box (see the header).
-    H_.setZero();
-    g_.setZero();
+    // Objective and limit box (see the header), block by block.
+    for (Block& block : blocks_) {
+      block.H.setZero();
+      block.g.setZero();
+    }
     double mu = 0.0;
     for (int w = 0; w < 2; ++w) {
       tree_.jacobian(wrist_body_[w], tree_.pos(wrist_body_[w]), jacp_.data(), nullptr);
-      for (int a = 0; a < nv; ++a) {
-        const int da = var_dof_[a];
+      for (int a : wrist_vars_[w]) {
+        Block& block = blocks_[var_block_[a]];
+        const int la = var_local_[a], da = var_dof_[a];
         const double ja0 = jacp_[da], ja1 = jacp_[model_->nv + da], ja2 = jacp_[2 * model_->nv + da];
-        g_[a] += c2 * (ja0 * e[w][0] + ja1 * e[w][1] + ja2 * e[w][2]);
-        for (int b = 0; b < nv; ++b) {
+        block.g[la] += c2 * (ja0 * e[w][0] + ja1 * e[w][1] + ja2 * e[w][2]);
+        for (int b : wrist_vars_[w]) {
           const int db = var_dof_[b];
-          H_(a, b) += c2 * (ja0 * jacp_[db] + ja1 * jacp_[model_->nv + db] + ja2 * jacp_[2 * model_->nv + db]);
+          block.H(la, var_local_[b]) +=
+              c2 * (ja0 * jacp_[db] + ja1 * jacp_[model_->nv + db] + ja2 * jacp_[2 * model_->nv + db]);
         }
       }
       mu += c.lm_damping * c2 * e[w].squaredNorm();
     }
     for (int a = 0; a < nv; ++a) {
+      Block& block = blocks_[var_block_[a]];
+      const int la = var_local_[a];
       const double q = qpos_[var_qadr_[a]];
-      g_[a] += p2 * (q - var_ready_[a]);
-      H_(a, a) += p2 + c.solver_damping + mu;
-      lb_[a] = c.limit_gain * (var_lower_[a] - q);
-      ub_[a] = c.limit_gain * (var_upper_[a] - q);
+      block.g[la] += p2 * (q - var_ready_[a]);
+      block.H(la, la) += p2 + c.solver_damping + mu;
+      block.lb[la] = c.limit_gain * (var_lower_[a] - q);
+      block.ub[la] = c.limit_gain * (var_upper_[a] - q);
     }
-    if (qp_.solve(H_, g_, lb_, ub_, dq_) != BoxQp::Status::kSolved) {
+    bool solved = true;
+    for (Block& block : blocks_) {
+      solved = solved && block.qp.solve(block.H, block.g, block.lb, block.ub, block.dq) == BoxQp::Status::kSolved;
+    }
+    if (!solved) {
       // Hold the last target: undo this call's partial steps.
       ++stats_.infeasible;
       std::copy(q_call_.begin(), q_call_.end(), qpos_.begin());
       update_kinematics();
       break;
     }
+    for (int a = 0; a < nv; ++a) dq_[a] = blocks_[var_block_[a]].dq[var_local_[a]];
     ++stats_.iterations;
     const double biggest = dq_.cwiseAbs().maxCoeff();
     if (c.max_step_rad > 0.0 && biggest > c.max_step_rad) dq_ *= c.max_step_rad / biggest;
-    // mink integrates the step as a velocity dq/dt over dt: same arithmetic, same rounding.
-    for (int a = 0; a < nv; ++a) qvel_[var_dof_[a]] = dq_[a] / dt;
-    mj_integratePos(model_, qpos_.data(), qvel_.data(), dt);
-    for (int a = 0; a < nv; ++a) qvel_[var_dof_[a]] = 0.0;
+    // mink integrates the step as a velocity dq/dt over dt (mj_integratePos, which for a hinge
+    // adds velocity x dt): same arithmetic, same rounding.
+    for (int a = 0; a < nv; ++a) qpos_[var_qadr_[a]] += (dq_[a] / dt) * dt;
     update_arms();
     if (dq_.norm() < c.step_tol) break;
   }

@@ -8,8 +8,10 @@
 //   H = sum_w c^2 Jp_w^T Jp_w + (p^2 + damping + mu) I,   g = sum_w c^2 Jp_w^T e_w + p^2 (q - q_ready),
 //   mu = lm * sum_w c^2 |e_w|^2,   k (q_lo - q) <= dq <= k (q_hi - q),
 // with e_w the wrist's world position error and Jp_w its translational Jacobian (MuJoCo's
-// RigidTree's, as mj_jacBody; the pelvis Jacobian has no arm columns). Solved exactly by BoxQp; the Python
-// adapter hands mink's QP to daqp/quadprog, and tests check both give the same targets.
+// RigidTree's, as mj_jacBody; the pelvis Jacobian has no arm columns). Solved exactly by BoxQp, one
+// independent block at a time (H couples two arm joints only through a wrist both move: the
+// two arms are two 7-variable QPs); the Python adapter hands mink's QP to daqp/quadprog, and
+// tests check both give the same targets.
 // The iteration (step clamp, tolerances, stall exit, hold-last-target when no step is
 // found, optional low-pass) mirrors the Python adapter's step() line by line.
 //
@@ -91,6 +93,8 @@ class DiffIkArms {
   const std::vector<int>& arm_motor_indices() const { return arm_motor_indices_; }
   const std::vector<double>& output() const { return filtered_; }
   const DiffIkConfig& config() const { return config_; }
+  // The head's kinematic tree: copies share its constant description (StanceSolver, gravity).
+  const RigidTree& kinematics() const { return tree_; }
   // The head's full configuration (qpos), for tests.
   std::vector<double> qpos() const;
 
@@ -119,10 +123,17 @@ class DiffIkArms {
   std::vector<double> output_, filtered_;
   std::vector<double> q_call_;              // this call's start (for hold-last-target)
   std::vector<double> jacp_;                // 3 x nv
-  std::vector<double> qvel_;                // nv
-  BoxQp qp_;
-  BoxQp::Matrix H_;
-  BoxQp::Vector g_, lb_, ub_, dq_;
+  // One independent block of the QP: its variables (indices into var_dof_) and work buffers.
+  struct Block {
+    std::vector<int> vars;
+    BoxQp qp;
+    BoxQp::Matrix H;
+    BoxQp::Vector g, lb, ub, dq;
+  };
+  std::vector<Block> blocks_;
+  std::vector<int> var_block_, var_local_;  // variable -> its block and its index there
+  std::array<std::vector<int>, 2> wrist_vars_;  // the variables that move each wrist
+  BoxQp::Vector dq_;
   DiffIkStats stats_;
 };
 

@@ -14,6 +14,7 @@
 // Allocated in the constructor; nothing after allocates.
 #pragma once
 
+#include <memory>
 #include <vector>
 
 #include <Eigen/Dense>
@@ -31,16 +32,21 @@ class RigidTree {
   // not a free joint, a body below it has a joint other than one hinge, or a body
   // compensates gravity (body_gravcomp: the static force would differ from MuJoCo's).
   explicit RigidTree(const mjModel_* model);
+  // A copy shares the model's constant description (read-only) and owns its pose: several
+  // poses of one robot in a tick then keep a single copy of the constants in cache.
+  RigidTree(const RigidTree&) = default;
+  RigidTree& operator=(const RigidTree&) = default;
 
+  const mjModel_* model() const { return model_; }  // the model it describes (borrowed)
   int root() const { return root_; }
   int nv() const { return nv_; }
   int root_dof() const { return root_dof_; }
   // One past the last body of b's subtree.
-  int subtree_end(int b) const { return end_[b]; }
-  double mass(int b) const { return mass_[b]; }
-  double subtree_mass(int b) const { return subtree_mass_[b]; }
-  int dof(int b) const { return dof_[b]; }  // the body's hinge DoF, -1 without one
-  int parent(int b) const { return parent_[b]; }
+  int subtree_end(int b) const { return body(b).end; }
+  double mass(int b) const { return body(b).mass; }
+  double subtree_mass(int b) const { return body(b).subtree_mass; }
+  int dof(int b) const { return body(b).dof; }  // the body's hinge DoF, -1 without one
+  int parent(int b) const { return body(b).parent; }
 
   // Every body of the tree: root at position p, rotation R; hinge angles from qpos (the
   // model's layout; only the tree's hinge slots are read).
@@ -52,12 +58,12 @@ class RigidTree {
   // Subtree centres of mass of b's subtree (every body of it), from the current poses.
   void subtree_com(int b);
 
-  const Eigen::Vector3d& pos(int b) const { return xpos_[b]; }
-  const Eigen::Matrix3d& rot(int b) const { return xmat_[b]; }
-  const Eigen::Vector3d& com(int b) const { return xipos_[b]; }  // the body's own centre of mass
-  const Eigen::Vector3d& subtree_com_of(int b) const { return com_sub_[b]; }
-  const Eigen::Vector3d& anchor(int b) const { return anchor_[b]; }  // hinge bodies
-  const Eigen::Vector3d& axis(int b) const { return axis_[b]; }      // hinge bodies, world
+  const Eigen::Vector3d& pos(int b) const { return pose_[b].xpos; }
+  const Eigen::Matrix3d& rot(int b) const { return pose_[b].xmat; }
+  const Eigen::Vector3d& com(int b) const { return pose_[b].xipos; }  // the body's own centre of mass
+  const Eigen::Vector3d& subtree_com_of(int b) const { return pose_[b].com_sub; }
+  const Eigen::Vector3d& anchor(int b) const { return pose_[b].anchor; }  // hinge bodies
+  const Eigen::Vector3d& axis(int b) const { return pose_[b].axis; }      // hinge bodies, world
 
   // Translational and rotational Jacobians (row-major 3 x nv, as mj_jac; either may be null)
   // of a world point moving with body b.
@@ -68,29 +74,42 @@ class RigidTree {
   // The column of that Jacobian for hinge body b: its subtree's share of `total_mass` moving
   // about the hinge; needs subtree_com(b).
   Eigen::Vector3d com_jacobian_column(int b, double total_mass) const {
-    return (subtree_mass_[b] / total_mass) * axis_[b].cross(com_sub_[b] - anchor_[b]);
+    const Pose& p = pose_[b];
+    return (body(b).subtree_mass / total_mass) * p.axis.cross(p.com_sub - p.anchor);
   }
   // Generalized force of gravity as MuJoCo's bias at zero velocity (qfrc_bias, nv; DoFs
   // outside the tree untouched); needs subtree_com(root()).
   void gravity_bias(double* qfrc) const;
 
  private:
+  // One body's constants, together: a pose pass reads them body by body.
+  struct Body {
+    int parent = -1, end = 0, dof = -1, qadr = -1;
+    bool offset = false;  // the hinge's anchor is off the body origin
+    double q0 = 0.0, mass = 0.0, subtree_mass = 0.0;
+    Eigen::Vector3d pos = Eigen::Vector3d::Zero(), ipos = Eigen::Vector3d::Zero(), jnt_pos = Eigen::Vector3d::Zero();
+    // A hinge body's rotation in its parent, rot Rot(axis, q) = P + cos q C + sin q S
+    // (Rodrigues, with P = B a a^T, C = B - P, S = B [a]x), and B a, B jnt_pos: a pose costs
+    // one sincos and two 3x3 products per body.
+    Eigen::Vector3d axis_local = Eigen::Vector3d::Zero(), anchor_local = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d rot = Eigen::Matrix3d::Identity(), rot_p = Eigen::Matrix3d::Zero(),
+                    rot_c = Eigen::Matrix3d::Zero(), rot_s = Eigen::Matrix3d::Zero();
+  };
+  // One body's pose, world frame.
+  struct Pose {
+    Eigen::Matrix3d xmat = Eigen::Matrix3d::Identity();
+    Eigen::Vector3d xpos = Eigen::Vector3d::Zero(), xipos = Eigen::Vector3d::Zero();
+    Eigen::Vector3d anchor = Eigen::Vector3d::Zero(), axis = Eigen::Vector3d::Zero();
+    Eigen::Vector3d com_sub = Eigen::Vector3d::Zero();
+  };
+  const Body& body(int b) const { return (*bodies_)[b]; }
   void forward_body(int b, const double* qpos);
 
+  const mjModel_* model_ = nullptr;
   int root_ = 1, root_dof_ = 0, nv_ = 0;
   Eigen::Vector3d gravity_ = Eigen::Vector3d::Zero();
-  std::vector<int> parent_, end_, dof_, qadr_;
-  std::vector<double> mass_, subtree_mass_, q0_;
-  std::vector<Eigen::Vector3d> body_pos_, body_ipos_, jnt_pos_;
-  std::vector<Eigen::Matrix3d> body_rot_;
-  // A hinge body's rotation in its parent, body_rot Rot(axis, q) = P + cos q C + sin q S
-  // (Rodrigues, with P = B a a^T, C = B - P, S = B [a]x), and B a, B jnt_pos: a pose costs one
-  // sincos and two 3x3 products per body.
-  std::vector<Eigen::Matrix3d> rot_p_, rot_c_, rot_s_;
-  std::vector<Eigen::Vector3d> axis_local_, anchor_local_;
-  std::vector<char> offset_;  // the hinge's anchor is off the body origin
-  std::vector<Eigen::Vector3d> xpos_, xipos_, anchor_, axis_, com_sub_;
-  std::vector<Eigen::Matrix3d> xmat_;
+  std::shared_ptr<const std::vector<Body>> bodies_;
+  std::vector<Pose> pose_;
 };
 
 }  // namespace handoff

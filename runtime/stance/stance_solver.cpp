@@ -31,6 +31,40 @@ Eigen::Matrix3d rot_z(double yaw) {
   return R;
 }
 
+// Solves A X = B in place (B becomes X, A is destroyed) by Gaussian elimination with partial
+// pivoting. False when a pivot falls below 1e-6 x the largest entry of A (near singular).
+// Written out for the small fixed sizes here: Eigen's general LU and triangular solves go
+// through its dynamic-size kernels and cost several times as much.
+template <int N, int K>
+bool gauss_solve(Eigen::Matrix<double, N, N>& A, Eigen::Matrix<double, N, K>& B) {
+  const double floor = 1e-6 * A.cwiseAbs().maxCoeff();
+  for (int k = 0; k < N; ++k) {
+    int p = k;
+    for (int i = k + 1; i < N; ++i) {
+      if (std::abs(A(i, k)) > std::abs(A(p, k))) p = i;
+    }
+    if (!(std::abs(A(p, k)) > floor)) return false;
+    if (p != k) {
+      A.row(k).swap(A.row(p));
+      B.row(k).swap(B.row(p));
+    }
+    const double inv = 1.0 / A(k, k);
+    for (int i = k + 1; i < N; ++i) {
+      const double f = A(i, k) * inv;
+      for (int j = k + 1; j < N; ++j) A(i, j) -= f * A(k, j);
+      for (int j = 0; j < K; ++j) B(i, j) -= f * B(k, j);
+    }
+  }
+  for (int k = N - 1; k >= 0; --k) {
+    for (int j = 0; j < K; ++j) {
+      double v = B(k, j);
+      for (int i = k + 1; i < N; ++i) v -= A(k, i) * B(i, j);
+      B(k, j) = v / A(k, k);
+    }
+  }
+  return true;
+}
+
 void require(bool ok, const std::string& what) {
   if (!ok) throw ConfigError("stance: " + what);
 }
@@ -38,9 +72,14 @@ void require(bool ok, const std::string& what) {
 }  // namespace
 
 StanceSolver::StanceSolver(const mjModel* model, const std::vector<std::string>& motor_joints,
-                           const std::vector<double>& kp, const std::vector<double>& kd, const StanceConfig& config)
-    : model_(model), tree_(model), measured_tree_(model), config_(config) {
+                           const std::vector<double>& kp, const std::vector<double>& kd, const StanceConfig& config,
+                           const RigidTree* kinematics)
+    : model_(model),
+      tree_(kinematics != nullptr ? *kinematics : RigidTree(model)),
+      measured_tree_(tree_),
+      config_(config) {
   const StanceConfig& c = config_;
+  require(kinematics == nullptr || kinematics->model() == model, "the shared kinematics describe another model");
   require(static_cast<int>(motor_joints.size()) == kJoints, "need 29 motor joints");
   require(kp.size() == motor_joints.size() && kd.size() == motor_joints.size(), "need one kp and kd per joint");
   for (size_t i = 0; i < kp.size(); ++i) require(kp[i] > 0.0 && kd[i] >= 0.0, "training gains must be kp > 0, kd >= 0");
@@ -229,6 +268,9 @@ void StanceSolver::reset(const double* q_motor, const std::array<double, 4>& qua
   x_[0] = pelvis[0];
   x_[1] = pelvis[1];
   for (int k = 0; k < 12; ++k) x_[2 + k] = q_motor[leg_[k]];
+  // Newton from straight knees finds the branch that bends them backwards, past their limit:
+  // start from a bent knee, the branch the stance range lies on.
+  for (int k : {3, 9}) x_[2 + k] = std::max(x_[2 + k], kKneeWarmStart);
   x_[14] = 0.0;
   lean_ = false;
   have_vcom_ = false;
@@ -257,6 +299,21 @@ void StanceSolver::residual(double z, const Vector& x, const double* q_motor, bo
 
 void StanceSolver::evaluate(double z, const Vector& x, bool lean, Vector* r, Matrix* J) {
   set_legs(z, x);
+  for (int k = 0; k < 2; ++k) {
+    const int b = foot_body_[k];
+    const Eigen::Matrix3d& R = tree_.rot(b);
+    const Eigen::Matrix3d E = R * foot_R_[k].transpose();
+    r->segment<3>(6 * k) = tree_.pos(b) + R * sole_local_ - foot_p_[k];
+    (*r)[6 * k + 3] = 0.5 * (E(2, 1) - E(1, 2));
+    (*r)[6 * k + 4] = 0.5 * (E(0, 2) - E(2, 0));
+    (*r)[6 * k + 5] = 0.5 * (E(1, 0) - E(0, 1));
+  }
+  for (int a = 0; a < 2; ++a) (*r)[12 + a] = com_[a] - com_target_[a];
+  (*r)[14] = lean ? 0.5 * (x[2 + 4] + x[2 + 10]) - config_.ankle_pitch_min : x[14];
+  if (J != nullptr) jacobian(lean, J);
+}
+
+void StanceSolver::jacobian(bool lean, Matrix* J) {
   const int nv = model_->nv;
   // Column c of J is the velocity DoF of unknown c: pelvis x, y (free joint, world frame),
   // the leg hinges, pelvis pitch (free joint angular y, body frame = stance y while roll and
@@ -273,10 +330,6 @@ void StanceSolver::evaluate(double z, const Vector& x, bool lean, Vector* r, Mat
     const Eigen::Vector3d p = tree_.pos(b) + R * sole_local_;
     tree_.jacobian(b, p, jacp_.data(), jacr_.data());
     const Eigen::Matrix3d E = R * foot_R_[k].transpose();
-    r->segment<3>(6 * k) = p - foot_p_[k];
-    (*r)[6 * k + 3] = 0.5 * (E(2, 1) - E(1, 2));
-    (*r)[6 * k + 4] = 0.5 * (E(0, 2) - E(2, 0));
-    (*r)[6 * k + 5] = 0.5 * (E(1, 0) - E(0, 1));
     // d/dt 0.5 vee(E - E^T) = 0.5 (tr(E) I - E) w for dE/dt = [w] E.
     const Eigen::Matrix3d D = 0.5 * (E.trace() * Eigen::Matrix3d::Identity() - E);
     for (int c = 0; c < kUnknowns; ++c) {
@@ -291,7 +344,6 @@ void StanceSolver::evaluate(double z, const Vector& x, bool lean, Vector* r, Mat
   const Eigen::Vector3d pitch_axis = tree_.rot(root_body_).col(1);
   const Eigen::Vector3d pitch = pitch_axis.cross(com_ - tree_.pos(root_body_));
   for (int a = 0; a < 2; ++a) {
-    (*r)[12 + a] = com_[a] - com_target_[a];
     (*J)(12 + a, a) = 1.0;
     (*J)(12 + a, 14) = pitch[a];
   }
@@ -301,10 +353,8 @@ void StanceSolver::evaluate(double z, const Vector& x, bool lean, Vector* r, Mat
     (*J)(13, 2 + k) = v[1];
   }
   if (lean) {
-    (*r)[14] = 0.5 * (x[2 + 4] + x[2 + 10]) - config_.ankle_pitch_min;
     (*J)(14, 2 + 4) = (*J)(14, 2 + 10) = 0.5;
   } else {
-    (*r)[14] = x[14];
     (*J)(14, 14) = 1.0;
   }
 }
@@ -319,6 +369,42 @@ bool StanceSolver::can_reuse(const double* q_motor) const {
   return true;
 }
 
+bool StanceSolver::structured_step(Vector* dx) {
+  // The unknowns not in a leg: pelvis x, y, pitch. A foot's rows involve them and its own leg
+  // only, so each leg's step follows from the pelvis step through its 6 x 6 block, and the
+  // CoM and ankle/pitch rows leave a 3 x 3 system for the pelvis.
+  constexpr int kPelvis[3] = {0, 1, 14};
+  // Per leg, columns: -r_foot, then -(the foot rows' pelvis columns); solved: d_leg = a + M u.
+  std::array<Eigen::Matrix<double, 6, 4>, 2> aM;
+  for (int side = 0; side < 2; ++side) {
+    Eigen::Matrix<double, 6, 6> B = J_.block<6, 6>(6 * side, 2 + 6 * side);
+    aM[side].col(0) = -r_.segment<6>(6 * side);
+    for (int c = 0; c < 3; ++c) aM[side].col(1 + c) = -J_.block<6, 1>(6 * side, kPelvis[c]);
+    if (!gauss_solve(B, aM[side])) return false;
+  }
+  Eigen::Matrix3d S;
+  Eigen::Matrix<double, 3, 1> u;
+  for (int i = 0; i < 3; ++i) {
+    const int row = 12 + i;
+    double rhs = -r_[row];
+    for (int k = 0; k < 6; ++k) rhs -= J_(row, 2 + k) * aM[0](k, 0) + J_(row, 8 + k) * aM[1](k, 0);
+    u[i] = rhs;
+    for (int c = 0; c < 3; ++c) {
+      double v = J_(row, kPelvis[c]);
+      for (int k = 0; k < 6; ++k) v += J_(row, 2 + k) * aM[0](k, 1 + c) + J_(row, 8 + k) * aM[1](k, 1 + c);
+      S(i, c) = v;
+    }
+  }
+  if (!gauss_solve(S, u)) return false;
+  for (int c = 0; c < 3; ++c) (*dx)[kPelvis[c]] = u[c];
+  for (int side = 0; side < 2; ++side) {
+    for (int k = 0; k < 6; ++k) {
+      (*dx)[2 + 6 * side + k] = aM[side](k, 0) + aM[side](k, 1) * u[0] + aM[side](k, 2) * u[1] + aM[side](k, 3) * u[2];
+    }
+  }
+  return true;
+}
+
 bool StanceSolver::newton(double z, const double* q_motor, bool lean) {
   const StanceConfig& c = config_;
   double worst = std::numeric_limits<double>::infinity();
@@ -327,12 +413,8 @@ bool StanceSolver::newton(double z, const double* q_motor, bool lean) {
     evaluate(z, x_, lean, &r_, &J_);
     worst = r_.cwiseAbs().maxCoeff();
     if (!std::isfinite(worst) || worst < c.tolerance || it == c.max_iters) break;
-    // Levenberg-Marquardt with a tiny damping: the system is square and well conditioned
-    // in the range (knees bent); the damping only guards a straight-knee singularity.
-    H_.noalias() = J_.transpose().lazyProduct(J_);
-    H_.diagonal().array() += 1e-10 + 1e-3 * worst * worst;
-    ldlt_.compute(H_);
-    Vector dx = -ldlt_.solve(J_.transpose() * r_);
+    Vector dx;
+    if (!structured_step(&dx)) return false;  // a leg block is singular (knee straight)
     const double biggest = dx.cwiseAbs().maxCoeff();
     if (!std::isfinite(biggest)) return false;
     if (biggest > c.max_step) dx *= c.max_step / biggest;

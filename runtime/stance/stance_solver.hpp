@@ -13,10 +13,13 @@
 // the lean row taken only where the upright solution would bend the ankles past
 // ankle_pitch_min (below ~0.63 m on the G1: with the pelvis upright the shins tilt forward
 // until the ankles reach their dorsiflexion stop, -0.87 rad); the torso then leans forward and
-// the hips go back, the CoM stays over the feet. Damped Newton on the 15x15 system with
-// analytic Jacobians (point and subtree-CoM Jacobians of the legs, rotation error
-// 0.5 vee(E - E^T), E = R R_target^T, whose exact derivative is 0.5 (tr E I - E) J_rot),
-// warm-started from the previous solution. The kinematics are RigidTree's: the upper body
+// the hips go back, the CoM stays over the feet. Newton on the 15x15 system with analytic
+// Jacobians (point and subtree-CoM Jacobians of the legs, rotation error 0.5 vee(E - E^T),
+// E = R R_target^T, whose exact derivative is 0.5 (tr E I - E) J_rot), warm-started from the
+// previous solution (at entry from the measured legs, knees bent at least kKneeWarmStart). A
+// foot's six rows involve only its own leg and the pelvis, so each step eliminates the two
+// 6x6 leg blocks and solves 3x3 for the pelvis: a tenth of the dense factorisation's work. The
+// kinematics are RigidTree's: the upper body
 // (waist at its targets, arms as measured) is one rigid mass in the pelvis frame for a whole
 // solve, so a Newton step recomputes the two legs alone.
 //
@@ -117,6 +120,7 @@ class StanceSolver {
  public:
   static constexpr int kJoints = 29;
   static constexpr int kUnknowns = 15;  // pelvis x, y, 12 legs, pelvis pitch
+  static constexpr double kKneeWarmStart = 0.3;  // rad: the least knee bend a solve starts from
   using Vector = Eigen::Matrix<double, kUnknowns, 1>;
   using Matrix = Eigen::Matrix<double, kUnknowns, kUnknowns>;
   // Leg joints in the unknowns' order, then waist; found by name in `motor_joints`.
@@ -128,9 +132,11 @@ class StanceSolver {
 
   // `model` borrowed (the robot MJCF with the payload the robot carries, e.g. the sim scene;
   // it must outlive this object), `motor_joints`: joint names in motor order (29), `kp`, `kd`:
-  // the training gains in motor order. Throws ConfigError on a bad config or model.
+  // the training gains in motor order. `kinematics`: a RigidTree of `model` whose constant
+  // description the solver's trees share (null: built here). Throws ConfigError on a bad
+  // config or model.
   StanceSolver(const mjModel_* model, const std::vector<std::string>& motor_joints, const std::vector<double>& kp,
-               const std::vector<double>& kd, const StanceConfig& config);
+               const std::vector<double>& kd, const StanceConfig& config, const RigidTree* kinematics = nullptr);
   ~StanceSolver();
   StanceSolver(const StanceSolver&) = delete;
   StanceSolver& operator=(const StanceSolver&) = delete;
@@ -193,7 +199,13 @@ class StanceSolver {
   void load_upper_body(const double* q_motor);
   // The legs at unknowns x with the pelvis at height z; the whole-body CoM into com_.
   void set_legs(double z, const Vector& x);
+  // The residual at unknowns x (the legs posed there) and, unless J is null, its Jacobian.
   void evaluate(double z, const Vector& x, bool lean, Vector* r, Matrix* J);
+  // The Jacobian at the pose evaluate() last set.
+  void jacobian(bool lean, Matrix* J);
+  // The Newton step -J_^-1 r_ by elimination (two 6 x 6 leg blocks, then 3 x 3 for the
+  // pelvis); false, nothing usable in dx, when a block is near singular.
+  bool structured_step(Vector* dx);
   bool newton(double z, const double* q_motor, bool lean);
   bool can_reuse(const double* q_motor) const;
 
@@ -238,8 +250,7 @@ class StanceSolver {
   // Work buffers (row-major 3 x nv as MuJoCo's Jacobians; qfrc nv).
   std::vector<double> jacp_, jacr_, jcom_, qfrc_;
   Vector r_;
-  Matrix J_, H_;
-  Eigen::LDLT<Matrix> ldlt_;
+  Matrix J_;
   Eigen::Matrix<double, 12, 6> jf_b_;
   Eigen::Matrix<double, 12, kJoints> jf_j_;
   Eigen::Matrix<double, 3, 6> jc_b_;

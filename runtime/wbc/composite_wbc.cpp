@@ -49,7 +49,6 @@ void CompositeWbc::configure(const RobotConfig& robot, const PolicyContract& con
     mj_deleteModel(model_);
   }
   model_ = model;
-  gravity_tree_ = std::make_unique<RigidTree>(model_);
   gravity_qpos_.assign(model_->qpos0, model_->qpos0 + model_->nq);
   gravity_qfrc_.assign(model_->nv, 0.0);
   joint_qadr_.assign(robot.num_joints(), 0);
@@ -74,6 +73,8 @@ void CompositeWbc::configure(const RobotConfig& robot, const PolicyContract& con
   }
   ik_ = std::make_unique<DiffIkArms>(model_, robot.joint_names(), arm_motors_, spec.arms.ready, spec.arms.ik,
                                      spec.arms.root_body, spec.arms.wrist_bodies);
+  // Every tree of the composite shares the IK's constant description (one copy in cache).
+  gravity_tree_ = std::make_unique<RigidTree>(ik_->kinematics());
   default_pose_ = robot.default_pose();
   soft_lo_.assign(n, 0.0);
   soft_hi_.assign(n, 0.0);
@@ -106,7 +107,7 @@ void CompositeWbc::configure(const RobotConfig& robot, const PolicyContract& con
   body_motors_.clear();
   if (spec.stance.enabled) {
     stance_ = std::make_unique<StanceSolver>(model_, robot.joint_names(), contract_kp_, contract_kd_,
-                                             spec.stance.solver);
+                                             spec.stance.solver, &ik_->kinematics());
     for (int m = 0; m < n; ++m) {
       if (std::find(arm_motors_.begin(), arm_motors_.end(), m) == arm_motors_.end()) body_motors_.push_back(m);
     }

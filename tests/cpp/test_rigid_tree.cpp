@@ -190,6 +190,28 @@ TEST_F(RigidTreeTest, ASubtreeUpdateEqualsTheFullOne) {
   EXPECT_GT(part.subtree_end(hip) - hip, 5);  // hip pitch .. ankle roll
 }
 
+// A copy shares the constant description and owns its pose: posing one leaves the other as
+// it was, and both pose exactly as a tree built from the model.
+TEST_F(RigidTreeTest, ACopySharesTheModelAndOwnsItsPose) {
+  RigidTree own(model), first(model);
+  std::mt19937 rng(9);
+  random_pose(rng);
+  forward(first, data->qpos);
+  forward(own, data->qpos);
+  RigidTree copy(first);
+  EXPECT_EQ(copy.model(), model);
+  random_pose(rng);
+  forward(copy, data->qpos);
+  RigidTree fresh(model);
+  forward(fresh, data->qpos);
+  for (int b = own.root(); b < own.subtree_end(own.root()); ++b) {
+    EXPECT_EQ(first.pos(b), own.pos(b)) << "the original keeps its pose, body " << b;
+    EXPECT_EQ(first.rot(b), own.rot(b)) << "body " << b;
+    EXPECT_EQ(copy.pos(b), fresh.pos(b)) << "the copy poses as a new tree, body " << b;
+    EXPECT_EQ(copy.subtree_com_of(b), fresh.subtree_com_of(b)) << "body " << b;
+  }
+}
+
 TEST(RigidTreeModels, OffCentreHingesAndReferenceAnglesAreMujocos) {
   // Joint anchors off the body origin, oblique axes, non-zero reference angles (qpos0) and a
   // welded body: the parts of MuJoCo's convention the G1 model does not exercise.

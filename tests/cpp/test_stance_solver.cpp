@@ -171,6 +171,53 @@ TEST_F(StanceTest, ResidualJacobianMatchesFiniteDifferences) {
   }
 }
 
+// Entering the stance with straight knees, the solve still finds the bent-knee solution (Newton
+// from the straight pose converges on the branch bending them backwards, past their limit).
+TEST_F(StanceTest, StraightKneesAtEntryStillSquat) {
+  StanceSolver s(model, names, kp, kd, StanceConfig{});
+  s.reset(q.data(), kUpright);
+  settle(s, 0.70);
+  const StanceSolver::Vector bent = s.solution();
+  std::vector<double> straight = q;
+  for (const char* joint : {"left_hip_pitch_joint", "left_knee_joint", "left_ankle_pitch_joint", "right_hip_pitch_joint",
+                            "right_knee_joint", "right_ankle_pitch_joint"}) {
+    straight[robot.joint_index(joint)] = 0.0;
+  }
+  StanceSolver t(model, names, kp, kd, StanceConfig{});
+  t.reset(straight.data(), kUpright);
+  settle(t, 0.70);
+  StanceSolver::Vector r;
+  StanceSolver::Matrix J;
+  t.residual(t.height_reference(), t.solution(), q.data(), t.lean(), &r, &J);
+  EXPECT_LT(r.cwiseAbs().maxCoeff(), 1e-8);
+  // The feet are recorded from another pose (a wider gap), so the bend differs a little.
+  for (int k : {3, 9}) {
+    EXPECT_GT(t.solution()[2 + k], 0.5) << "knee " << k;
+    EXPECT_NEAR(t.solution()[2 + k], bent[2 + k], 0.1) << "knee " << k;
+  }
+}
+
+TEST_F(StanceTest, SharedKinematicsMustDescribeTheModel) {
+  RigidTree same(model);
+  StanceSolver shared(model, names, kp, kd, StanceConfig{}, &same);
+  StanceSolver own(model, names, kp, kd, StanceConfig{});
+  shared.reset(q.data(), kUpright);
+  own.reset(q.data(), kUpright);
+  settle(shared, 0.62);
+  std::vector<double> own_q(29);
+  for (int i = 0; i < 200; ++i) {
+    ASSERT_TRUE(own.solve(0.62, q.data(), dq.data(), kUpright, kNoGyro, own_q.data(), out_kp.data(), out_kd.data(),
+                          out_ff.data()));
+  }
+  EXPECT_EQ(own_q, out_q) << "sharing the description changes nothing";
+  char error[1000] = "";
+  mjModel* other = mj_loadXML(HANDOFF_SCENE_XML, nullptr, error, sizeof error);
+  ASSERT_NE(other, nullptr) << error;
+  RigidTree foreign(other);
+  EXPECT_THROW(StanceSolver(model, names, kp, kd, StanceConfig{}, &foreign), ConfigError);
+  mj_deleteModel(other);
+}
+
 TEST_F(StanceTest, ContactConsistentJacobianMatchesFiniteDifferences) {
   StanceSolver s(model, names, kp, kd, StanceConfig{});
   const Q quat{0.999, 0.02, 0.035, 0.01};
