@@ -28,9 +28,9 @@ import numpy as np
 
 from handoff_tools.errors import HandoffError
 from handoff_tools.lcm_types import handoff_lcm
+from handoff_tools.run_protocol import DAMP_MODE, mode_name
 from handoff_tools.sim.report import Topics, build_report, plot_velocity, read_log
 
-DAMP_MODE_NAME = "DAMP"
 GAP_FACTOR = 1.5
 DEFAULT_TRACKER_RATE_HZ = 500.0  # the controller's default, for a log read without its runtime YAML
 LCM_SYNC_WORD = b"\xed\xa1\xda\x01"     # every event of an LCM log starts with it (big-endian)
@@ -144,7 +144,8 @@ def summarize_log(path: str | Path, topics: Topics = Topics(), tracker_rate_hz: 
 
     # Faults: transitions into DAMP other than the orderly shutdown or an operator's
     # request (a lockstep `handoff sim` run ends on an operator damp of its own).
-    faults = [e for e in physics.safety_events if e["to"] == DAMP_MODE_NAME and e["from"] != DAMP_MODE_NAME
+    damp = mode_name(DAMP_MODE)
+    faults = [e for e in physics.safety_events if e["to"] == damp and e["from"] != damp
               and not e["reason"].startswith(("shutdown", "operator"))]
     summary = {
         "log": str(path),

@@ -235,7 +235,8 @@ def _window_end(summary: LogSummary) -> float:
     is one (a lockstep run chooses that tick, so the window replays exactly; the states the
     stopping processes still publish after it vary by a tick), else the last state."""
     for event in summary.safety_events:
-        if event["from"] == "POLICY" and event["to"] == "DAMP" and event["reason"] == "operator damp":
+        if event["from"] == run_protocol.mode_name(run_protocol.POLICY_MODE) and \
+                event["to"] == run_protocol.mode_name(run_protocol.DAMP_MODE) and event["reason"] == "operator damp":
             return float(event["t"])
     return summary.states[-1].t
 

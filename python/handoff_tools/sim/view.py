@@ -478,21 +478,21 @@ class LiveViewer:
     def linger(self, sim_rc: int) -> int:
         """After the sim: keep serving the last frame until Ctrl-C/SIGTERM/SIGHUP; returns the
         sim's status. An interrupted or frameless sim ends the viewer at once."""
-        self._painter.join(timeout=2.0)          # the last frames are in the scene
-        interrupted = sim_rc < 0 or sim_rc - 128 in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-        if not interrupted and self.frames_shown:
-            stop = threading.Event()
-            previous = {sig: signal.signal(sig, lambda signum, f: stop.set())
-                        for sig in (signal.SIGTERM, signal.SIGHUP)}
-            print(f"[view] the sim ended; still serving its last frame at {self.url} (Ctrl-C to quit)", flush=True)
-            try:
+        # The handlers go in first: a signal at any point from here on ends the wait the same way
+        # (a SIGINT landing between the message and a `try` used to escape as exit 130).
+        stop = threading.Event()
+        previous = {sig: signal.signal(sig, lambda signum, f: stop.set())
+                    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+        try:
+            self._painter.join(timeout=2.0)          # the last frames are in the scene
+            interrupted = sim_rc < 0 or sim_rc - 128 in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+            if not interrupted and self.frames_shown and not stop.is_set():
+                print(f"[view] the sim ended; still serving its last frame at {self.url} (Ctrl-C to quit)", flush=True)
                 while not stop.wait(0.5):
                     pass
-            except KeyboardInterrupt:
-                pass
-            finally:
-                for sig, old in previous.items():
-                    signal.signal(sig, old)
+        finally:
+            for sig, old in previous.items():
+                signal.signal(sig, old)
         self.close()
         return sim_rc
 
