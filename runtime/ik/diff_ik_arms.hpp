@@ -10,7 +10,7 @@
 // with e_w the wrist's world position error and Jp_w its translational Jacobian (MuJoCo's
 // RigidTree's, as mj_jacBody; the pelvis Jacobian has no arm columns). Solved exactly by BoxQp, one
 // independent block at a time (H couples two arm joints only through a wrist both move: the
-// two arms are two 7-variable QPs); the Python adapter hands mink's QP to daqp/quadprog, and
+// G1's two arms are two 7-variable QPs); the Python adapter hands mink's QP to daqp/quadprog, and
 // tests check both give the same targets.
 // The iteration (step clamp, tolerances, stall exit, hold-last-target when no step is
 // found, optional low-pass) mirrors the Python adapter's step() line by line.

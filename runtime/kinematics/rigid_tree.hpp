@@ -11,7 +11,8 @@
 // root body's own axes. Bodies are in MuJoCo's order (parents before children, each subtree a
 // contiguous range). Bodies outside the root's subtree (the floor, task objects) are ignored.
 //
-// Allocated in the constructor; nothing after allocates.
+// Allocated in the constructor; posing and the Jacobians do not allocate (a copy allocates its
+// own pose).
 #pragma once
 
 #include <memory>
@@ -89,7 +90,7 @@ class RigidTree {
     double q0 = 0.0, mass = 0.0, subtree_mass = 0.0;
     Eigen::Vector3d pos = Eigen::Vector3d::Zero(), ipos = Eigen::Vector3d::Zero(), jnt_pos = Eigen::Vector3d::Zero();
     // A hinge body's rotation in its parent, rot Rot(axis, q) = P + cos q C + sin q S
-    // (Rodrigues, with P = B a a^T, C = B - P, S = B [a]x), and B a, B jnt_pos: a pose costs
+    // (Rodrigues, with B = rot, P = B a a^T, C = B - P, S = B [a]x), and B a, B jnt_pos: a pose costs
     // one sincos and two 3x3 products per body.
     Eigen::Vector3d axis_local = Eigen::Vector3d::Zero(), anchor_local = Eigen::Vector3d::Zero();
     Eigen::Matrix3d rot = Eigen::Matrix3d::Identity(), rot_p = Eigen::Matrix3d::Zero(),

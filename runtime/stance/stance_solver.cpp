@@ -411,12 +411,14 @@ bool StanceSolver::newton(double z, const double* q_motor, bool lean) {
   load_upper_body(q_motor);
   for (int it = 0; it <= c.max_iters; ++it) {
     evaluate(z, x_, lean, &r_, &J_);
-    worst = r_.cwiseAbs().maxCoeff();
+    // allFinite: Eigen's maxCoeff leaves NaN's effect unspecified.
+    worst = r_.allFinite() ? r_.cwiseAbs().maxCoeff() : std::numeric_limits<double>::quiet_NaN();
     if (!std::isfinite(worst) || worst < c.tolerance || it == c.max_iters) break;
     Vector dx;
-    if (!structured_step(&dx)) return false;  // a leg block is singular (knee straight)
+    // A near-singular leg block (a knee within ~1e-6 rad of straight, which the bent warm start
+    // and the height range keep away from) or pelvis system: no step, the solve fails.
+    if (!structured_step(&dx) || !dx.allFinite()) return false;
     const double biggest = dx.cwiseAbs().maxCoeff();
-    if (!std::isfinite(biggest)) return false;
     if (biggest > c.max_step) dx *= c.max_step / biggest;
     x_ += dx;
     ++stats_.iterations;

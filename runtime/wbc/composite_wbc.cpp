@@ -40,6 +40,7 @@ CompositeWbc::~CompositeWbc() {
 
 void CompositeWbc::configure(const RobotConfig& robot, const PolicyContract& contract) {
   WbcSpec spec = WbcSpec::parse(contract, robot);
+  configured_ = false;  // until every part below is built: a throw leaves it unusable, not half old
   const std::string path = resolve_model_path(robot.mjcf);
   mjModel* model = load_robot_model(robot);  // with the payload the robot carries (grippers, compute)
   if (model_ != nullptr) {
