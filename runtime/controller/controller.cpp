@@ -78,10 +78,18 @@ struct Controller::Impl {
     const Clock::time_point t0 = Clock::now();
     const bool composite = wbc.configured();
     CommandVector base_command = command;
-    if (composite && wbc.begin_step(state, command, &base_command)) {
-      // The base policy takes over again after a stance: it starts as at POLICY entry.
-      observation.reset();
-      std::fill(last_action.begin(), last_action.end(), 0.0);
+    double solve_us = 0.0;
+    if (composite) {
+      if (wbc.begin_step(state, command, &base_command)) {
+        // The base policy takes over again after a stance: it starts as at POLICY entry.
+        observation.reset();
+        std::fill(last_action.begin(), last_action.end(), 0.0);
+      }
+      // The IK and the stance need the state and the command only: solved before the inference,
+      // their data is still in cache from the last tick rather than behind the network's.
+      const Clock::time_point s0 = Clock::now();
+      wbc.solve(state, command);
+      solve_us = micros(s0, Clock::now());
     }
     const RobotState& seen = composite ? wbc.observed_state(state) : state;
     const double* seen_action = composite ? wbc.observed_last_action(last_action.data()) : last_action.data();
@@ -95,7 +103,7 @@ struct Controller::Impl {
       return false;
     }
     const Clock::time_point t2 = Clock::now();
-    telemetry.obs_us = micros(t0, t1);
+    telemetry.obs_us = micros(t0, t1) - solve_us;
     telemetry.policy_us = micros(t1, t2);
     std::copy(obs.begin(), obs.end(), telemetry.observation.begin());
     const float* raw = policy.output();
@@ -108,10 +116,10 @@ struct Controller::Impl {
       return false;
     }
     if (composite) {
-      wbc.compose(state, command, motor_targets.data(), gains_kp.data(), gains_kd.data(), gains_ff.data());
+      wbc.compose(motor_targets.data(), gains_kp.data(), gains_kd.data(), gains_ff.data());
       tracker.set_policy_gains(gains_kp.data(), gains_kd.data(), gains_ff.data());
       const Clock::time_point t4 = Clock::now();
-      telemetry.wbc_us = micros(t3, t4);
+      telemetry.wbc_us = solve_us + micros(t3, t4);
       telemetry.wbc = wbc.status();
       t3 = t4;
     }

@@ -118,6 +118,8 @@ void CompositeWbc::configure(const RobotConfig& robot, const PolicyContract& con
   stance_kd_ = contract_kd_;
   stance_ff_.assign(n, 0.0);
   gravity_.assign(n, 0.0);
+  arm_targets_.assign(arm_motors_.size(), 0.0);
+  arm_ff_.assign(n, 0.0);
   status_ = WbcStatus{};
   nominal_height_ = contract.command.hold[kHeight];
   status_.height_target = nominal_height_;
@@ -250,8 +252,7 @@ bool CompositeWbc::begin_step(const RobotState& state, const CommandVector& comm
   return restart;
 }
 
-void CompositeWbc::compose(const RobotState& state, const CommandVector& command, double* targets, double* kp,
-                           double* kd, double* tau_ff) {
+void CompositeWbc::solve(const RobotState& state, const CommandVector& command) {
   // q_measured_ / dq_measured_ are this step's: begin_step() measured the same state.
   if (!ik_->set_targets(command.data() + kLeftWristX, command.data() + kRightWristX)) {
     ++status_.wrist_targets_rejected;
@@ -260,19 +261,25 @@ void CompositeWbc::compose(const RobotState& state, const CommandVector& command
   const std::vector<double>& arm = ik_->step(nominal ? default_pose_.data() : q_measured_.data());
   for (size_t k = 0; k < arm_motors_.size(); ++k) {
     const int m = arm_motors_[k];
-    targets[m] = std::clamp(arm[k], soft_lo_[m], soft_hi_[m]);
+    arm_targets_[k] = std::clamp(arm[k], soft_lo_[m], soft_hi_[m]);
   }
   status_.ik_error = ik_->errors();
-  std::copy(arm_kp_.begin(), arm_kp_.end(), kp);
-  std::copy(arm_kd_.begin(), arm_kd_.end(), kd);
-  std::fill(tau_ff, tau_ff + contract_kp_.size(), 0.0);
-  if (spec_.arms.gravity_feedforward) arm_gravity(state, tau_ff);
+  std::fill(arm_ff_.begin(), arm_ff_.end(), 0.0);
+  if (spec_.arms.gravity_feedforward) arm_gravity(state, arm_ff_.data());
   if (!stance_ || status_.mode == WbcMode::kLocomotion) return;
   // On a failed solve the previous solution, gains and feed-forward stay (never zeroed).
   const bool solved = stance_->solve(status_.height_target, q_measured_.data(), dq_measured_.data(),
                                      state.imu.quat_wxyz, state.imu.gyro, stance_q_.data(), stance_kp_.data(),
                                      stance_kd_.data(), stance_ff_.data());
   if (!solved) ++status_.stance_failures;
+}
+
+void CompositeWbc::compose(double* targets, double* kp, double* kd, double* tau_ff) {
+  for (size_t k = 0; k < arm_motors_.size(); ++k) targets[arm_motors_[k]] = arm_targets_[k];
+  std::copy(arm_kp_.begin(), arm_kp_.end(), kp);
+  std::copy(arm_kd_.begin(), arm_kd_.end(), kd);
+  std::copy(arm_ff_.begin(), arm_ff_.end(), tau_ff);
+  if (!stance_ || status_.mode == WbcMode::kLocomotion) return;
   const double w = status_.blend;
   for (int m : body_motors_) {
     targets[m] = std::clamp((1.0 - w) * targets[m] + w * stance_q_[m], soft_lo_[m], soft_hi_[m]);

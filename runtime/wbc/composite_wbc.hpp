@@ -14,9 +14,10 @@
 //    zero, hold = rising); within stance.return_tolerance of nominal the base policy takes over
 //    again over the same blend, restarted as at POLICY entry. The base policy gets zero
 //    velocity whenever it is not in sole charge.
-// The controller calls, per policy step: observed_state() / observed_last_action() before
-// building the base policy's observation, begin_step() for the command it gets, compose()
-// on its joint targets. Buffers are sized in configure(); nothing allocates per step.
+// The controller calls, per policy step: begin_step() for the command the base policy gets,
+// solve() (the IK and the stance: state and command only, so before the inference),
+// observed_state() / observed_last_action() to build the base policy's observation, and
+// compose() on its joint targets. Buffers are sized in configure(); nothing allocates per step.
 #pragma once
 
 #include <array>
@@ -78,11 +79,14 @@ class CompositeWbc {
   // command the base policy gets. Returns true when the base policy must restart its history
   // (it takes over again after a stance).
   bool begin_step(const RobotState& state, const CommandVector& command, CommandVector* base_command);
-  // Arms from the IK, legs and waist blended toward the stance; writes the gains and
-  // feed-forward the tracker should use (motor order). `targets` are the base policy's.
-  // Called after begin_step() with the same state (it reuses that step's measurement).
-  void compose(const RobotState& state, const CommandVector& command, double* targets, double* kp, double* kd,
-               double* tau_ff);
+  // This step's arm targets (the IK), the arms' gravity feed-forward and, outside locomotion,
+  // the stance solution. They depend on the state and the command only, so the caller may run
+  // this before the base policy. Called after begin_step() with the same state (it reuses that
+  // step's measurement).
+  void solve(const RobotState& state, const CommandVector& command);
+  // Over the base policy's `targets`: arms from solve(), legs and waist blended toward the
+  // stance; writes the gains and feed-forward the tracker should use (motor order).
+  void compose(double* targets, double* kp, double* kd, double* tau_ff);
 
   const WbcStatus& status() const { return status_; }
   const DiffIkArms& ik() const { return *ik_; }
@@ -113,6 +117,8 @@ class CompositeWbc {
   std::unique_ptr<StanceSolver> stance_;
   std::vector<double> stance_q_, stance_kp_, stance_kd_, stance_ff_;  // last solution, motor order
   std::vector<double> gravity_;        // the stance's gravity torques at the measured pose, motor order
+  std::vector<double> arm_targets_;    // solve()'s arm targets, arm_motors_ order, clamped
+  std::vector<double> arm_ff_;         // solve()'s arm gravity feed-forward, motor order (0 off the arms)
   std::vector<int> body_motors_;       // legs and waist: the joints the stance blends
   double blend_time_ = 0.0;            // s into the current blend
   double entry_height_ = 0.0;          // m, measured at stance entry
