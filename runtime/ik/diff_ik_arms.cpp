@@ -110,14 +110,13 @@ DiffIkArms::DiffIkArms(const mjModel* model, const std::vector<std::string>& mot
     }
     Block& block = blocks_[block_of[key]];
     var_block_[a] = block_of[key];
-    var_local_[a] = static_cast<int>(block.vars.size());
-    block.vars.push_back(a);
+    var_local_[a] = block.size++;
     for (int w = 0; w < 2; ++w) {
       if (mask[a] & (1 << w)) wrist_vars_[w].push_back(a);
     }
   }
   for (Block& block : blocks_) {
-    const int m = static_cast<int>(block.vars.size());
+    const int m = block.size;
     block.H.resize(m, m);
     block.g.resize(m);
     block.lb.resize(m);

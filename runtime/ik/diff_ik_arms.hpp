@@ -123,9 +123,10 @@ class DiffIkArms {
   std::vector<double> output_, filtered_;
   std::vector<double> q_call_;              // this call's start (for hold-last-target)
   std::vector<double> jacp_;                // 3 x nv
-  // One independent block of the QP: its variables (indices into var_dof_) and work buffers.
+  // One independent block of the QP: how many variables it holds (var_block_ / var_local_ say
+  // which) and its work buffers.
   struct Block {
-    std::vector<int> vars;
+    int size = 0;
     BoxQp qp;
     BoxQp::Matrix H;
     BoxQp::Vector g, lb, ub, dq;

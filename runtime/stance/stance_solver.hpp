@@ -18,8 +18,8 @@
 // E = R R_target^T, whose exact derivative is 0.5 (tr E I - E) J_rot), warm-started from the
 // previous solution (at entry from the measured legs, knees bent at least kKneeWarmStart). A
 // foot's six rows involve only its own leg and the pelvis, so each step eliminates the two
-// 6x6 leg blocks and solves 3x3 for the pelvis: a tenth of the dense factorisation's work. The
-// kinematics are RigidTree's: the upper body
+// 6x6 leg blocks and solves 3x3 for the pelvis: about a sixth of the arithmetic of the dense
+// 15x15 normal equations and their factorisation. The kinematics are RigidTree's: the upper body
 // (waist at its targets, arms as measured) is one rigid mass in the pelvis frame for a whole
 // solve, so a Newton step recomputes the two legs alone.
 //
