@@ -20,9 +20,6 @@ BoxQp::Status BoxQp::solve(const Matrix& H, const Vector& g, const Vector& lb, c
     x_[i] = std::clamp(0.0, lb[i], ub[i]);
     state_[i] = (lb[i] == ub[i] || (x_[i] == lb[i] && lb[i] > 0.0)) ? -1 : (x_[i] == ub[i] && ub[i] < 0.0 ? 1 : 0);
   }
-  // Multiplier sign test relative to the gradient's scale at the current point (not the box
-  // width, which is ~1e10 for an unlimited joint).
-  const double h_max = H.cwiseAbs().maxCoeff(), g_max = g.cwiseAbs().maxCoeff();
   const int max_iterations = 10 * n + 20;
   for (iterations_ = 1; iterations_ <= max_iterations; ++iterations_) {
     // Minimiser over the free variables with the others fixed.
@@ -94,13 +91,23 @@ BoxQp::Status BoxQp::solve(const Matrix& H, const Vector& g, const Vector& lb, c
     }
     if (blocked) continue;
     // Subspace minimiser: optimal iff every fixed variable's multiplier has the right sign
-    // (gradient >= 0 at a lower bound, <= 0 at an upper bound).
+    // (gradient >= 0 at a lower bound, <= 0 at an upper bound); with none fixed (the usual
+    // small IK step) it is the unconstrained minimiser.
+    bool any_fixed = false;
+    for (int i = 0; i < n && !any_fixed; ++i) any_fixed = state_[i] != 0 && lb[i] != ub[i];
+    if (!any_fixed) {
+      x = x_;
+      return Status::kSolved;
+    }
     for (int i = 0; i < n; ++i) {
       double v = g[i];
       for (int j = 0; j < n; ++j) v += H(i, j) * x_[j];
       gradient_[i] = v;
     }
+    // Relative to the gradient's scale at the current point (not the box width, which is
+    // ~1e10 for an unlimited joint).
     int release = -1;
+    const double h_max = H.cwiseAbs().maxCoeff(), g_max = g.cwiseAbs().maxCoeff();
     double worst = 1e-13 * (1.0 + g_max + h_max * x_.cwiseAbs().maxCoeff());
     for (int i = 0; i < n; ++i) {
       if (state_[i] == 0 || lb[i] == ub[i]) continue;

@@ -75,6 +75,16 @@ RigidTree::RigidTree(const mjModel* m) : model_(m) {
       k.axis_local = R * a;
       k.anchor_local = R * k.jnt_pos;
       k.offset = k.jnt_pos.squaredNorm() > 0.0;
+      // Exact comparisons: the fast pose below must give the general one's numbers bit for bit
+      // (its products with the exact 0 and 1 entries of P, C and S drop out).
+      if (R == Eigen::Matrix3d::Identity()) {
+        for (int i = 0; i < 3; ++i) {
+          if (std::abs(a[i]) == 1.0 && a[(i + 1) % 3] == 0.0 && a[(i + 2) % 3] == 0.0) {
+            k.coordinate_axis = i;
+            k.axis_sign = a[i];
+          }
+        }
+      }
     }
   }
   // Subtree ranges: MuJoCo lists each subtree contiguously after its root.
@@ -96,10 +106,19 @@ void RigidTree::forward_body(int b, const double* qpos) {
   Eigen::Vector3d x = parent.xpos + Rp * k.pos;
   if (k.dof >= 0) {
     const double angle = qpos[k.qadr] - k.q0;
-    const double c = std::cos(angle), s = std::sin(angle);
-    const Eigen::Matrix3d local = k.rot_p + c * k.rot_c + s * k.rot_s;
-    pose.xmat.noalias() = Rp * local;
-    pose.axis.noalias() = Rp * k.axis_local;
+    const double c = std::cos(angle), s = k.axis_sign * std::sin(angle);
+    if (k.coordinate_axis >= 0) {
+      // Rp Rot(e_i, q): column i is the parent's, the other two turn in their plane.
+      const int i = k.coordinate_axis, j = (i + 1) % 3, l = (i + 2) % 3;
+      pose.xmat.col(i) = Rp.col(i);
+      pose.xmat.col(j) = c * Rp.col(j) + s * Rp.col(l);
+      pose.xmat.col(l) = c * Rp.col(l) - s * Rp.col(j);
+      pose.axis = k.axis_sign * Rp.col(i);
+    } else {
+      const Eigen::Matrix3d local = k.rot_p + c * k.rot_c + s * k.rot_s;
+      pose.xmat.noalias() = Rp * local;
+      pose.axis.noalias() = Rp * k.axis_local;
+    }
     if (k.offset) {
       pose.anchor = x + Rp * k.anchor_local;
       x = pose.anchor - pose.xmat * k.jnt_pos;

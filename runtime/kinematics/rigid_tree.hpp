@@ -56,6 +56,8 @@ class RigidTree {
   void set_root(const Eigen::Vector3d& p, const Eigen::Matrix3d& R);
   // Bodies of b's subtree, from the current pose of b's parent.
   void forward_subtree(int b, const double* qpos);
+  // Body b alone, from the current pose of its parent.
+  void forward_body(int b, const double* qpos);
   // Subtree centres of mass of b's subtree (every body of it), from the current poses.
   void subtree_com(int b);
 
@@ -83,10 +85,15 @@ class RigidTree {
   void gravity_bias(double* qfrc) const;
 
  private:
-  // One body's constants, together: a pose pass reads them body by body.
+  // One body's constants, together: a pose pass reads them body by body, the fields every
+  // pass needs first.
   struct Body {
     int parent = -1, end = 0, dof = -1, qadr = -1;
     bool offset = false;  // the hinge's anchor is off the body origin
+    // A hinge about a coordinate axis of its parent's frame (the body unrotated, axis +-e_i):
+    // its pose mixes two columns of the parent's rotation; -1 for any other hinge.
+    int coordinate_axis = -1;
+    double axis_sign = 1.0;
     double q0 = 0.0, mass = 0.0, subtree_mass = 0.0;
     Eigen::Vector3d pos = Eigen::Vector3d::Zero(), ipos = Eigen::Vector3d::Zero(), jnt_pos = Eigen::Vector3d::Zero();
     // A hinge body's rotation in its parent, rot Rot(axis, q) = P + cos q C + sin q S
@@ -104,7 +111,6 @@ class RigidTree {
     Eigen::Vector3d com_sub = Eigen::Vector3d::Zero();
   };
   const Body& body(int b) const { return (*bodies_)[b]; }
-  void forward_body(int b, const double* qpos);
 
   const mjModel_* model_ = nullptr;
   int root_ = 1, root_dof_ = 0, nv_ = 0;

@@ -11,6 +11,10 @@
 namespace handoff {
 namespace {
 
+// The orientation the test entry points evaluate the measured pose with (the upper body's
+// moment in the pelvis frame does not depend on it).
+constexpr std::array<double, 4> kUpright{1.0, 0.0, 0.0, 0.0};
+
 
 bool finite(const double* v, int n) {
   for (int i = 0; i < n; ++i) {
@@ -177,8 +181,39 @@ StanceSolver::StanceSolver(const mjModel* model, const std::vector<std::string>&
       require(inside(b) == own, "the " + std::string(side == 0 ? "left" : "right") + " leg's subtree must hold its six joints alone");
     }
   }
-  for (int b = root_body_ + 1; b < tree_.subtree_end(root_body_); ++b) {
-    if (tree_.parent(b) == root_body_ && b != leg_body_[0] && b != leg_body_[1]) upper_subtrees_.push_back(b);
+  // The upper body (the pelvis and its subtrees but the legs) for the CoM: only the waist
+  // joints' bodies and their ancestors move with the waist targets; every other body is rigid,
+  // given the measured arms, on its nearest such ancestor (or the pelvis), so its share of
+  // the mass moment is taken from the measured pose in that body's frame.
+  const auto in_leg = [&](int b) {
+    for (int side = 0; side < 2; ++side) {
+      if (b >= leg_body_[side] && b < tree_.subtree_end(leg_body_[side])) return true;
+    }
+    return false;
+  };
+  std::vector<bool> waist_chain(model_->nbody, false);
+  for (int k = 0; k < 3; ++k) {
+    for (int b = model_->jnt_bodyid[mj_name2id(model_, mjOBJ_JOINT, kWaistJoints[k])]; b != root_body_;
+         b = tree_.parent(b)) {
+      waist_chain[b] = true;
+    }
+  }
+  rigid_anchors_.push_back({root_body_, 0.0, Eigen::Vector3d::Zero()});
+  std::vector<int> anchor_of(model_->nbody, -1);
+  anchor_of[root_body_] = 0;
+  for (int b = root_body_; b < tree_.subtree_end(root_body_); ++b) {
+    if (in_leg(b)) continue;
+    upper_mass_ += tree_.mass(b);
+    if (waist_chain[b]) {
+      waist_bodies_.push_back(b);
+      anchor_of[b] = static_cast<int>(rigid_anchors_.size());
+      rigid_anchors_.push_back({b, 0.0, Eigen::Vector3d::Zero()});
+    } else {
+      const int a = b == root_body_ ? 0 : anchor_of[tree_.parent(b)];
+      anchor_of[b] = a;
+      rigid_anchors_[a].mass += tree_.mass(b);
+      rigid_bodies_.push_back({b, a});
+    }
   }
   qpos_.assign(model_->qpos0, model_->qpos0 + model_->nq);
   jacp_.assign(3 * model_->nv, 0.0);
@@ -207,19 +242,26 @@ void StanceSolver::load_measured(const double* q_motor, const std::array<double,
   }
 }
 
-void StanceSolver::load_upper_body(const double* q_motor) {
-  for (int i = 0; i < kJoints; ++i) qpos_[qadr_[i]] = q_motor[i];  // arms as measured
+void StanceSolver::load_upper_body(const double* q_motor, const std::array<double, 4>& quat) {
+  load_measured(q_motor, quat, Measured::kKinematics);
+  // Each rigid part's mass moment about its anchor, in the anchor's frame, as measured.
+  for (RigidAnchor& a : rigid_anchors_) a.moment.setZero();
+  for (const RigidBody& rb : rigid_bodies_) {
+    const int a = rigid_anchors_[rb.anchor].body;
+    rigid_anchors_[rb.anchor].moment += tree_.mass(rb.body) * (measured_tree_.com(rb.body) - measured_tree_.pos(a));
+  }
+  // The waist chain at its targets, the pelvis at the origin, unrotated: the moment is then
+  // pelvis-frame.
   for (int k = 0; k < 3; ++k) qpos_[qadr_[waist_[k]]] = config_.waist_targets[k];
-  // Pelvis at the origin, unrotated: the moments are then pelvis-frame. The upper body is
-  // the pelvis itself and every subtree hanging from it but the legs.
   tree_.set_root(Eigen::Vector3d::Zero(), Eigen::Matrix3d::Identity());
-  upper_mass_ = tree_.mass(root_body_);
-  upper_moment_ = upper_mass_ * tree_.com(root_body_);
-  for (int b : upper_subtrees_) {
-    tree_.forward_subtree(b, qpos_.data());
-    tree_.subtree_com(b);
-    upper_mass_ += tree_.subtree_mass(b);
-    upper_moment_ += tree_.subtree_mass(b) * tree_.subtree_com_of(b);
+  upper_moment_.setZero();
+  for (int b : waist_bodies_) {
+    tree_.forward_body(b, qpos_.data());
+    upper_moment_ += tree_.mass(b) * tree_.com(b);
+  }
+  for (const RigidAnchor& a : rigid_anchors_) {
+    const Eigen::Matrix3d& R = measured_tree_.rot(a.body);
+    upper_moment_ += a.mass * tree_.pos(a.body) + tree_.rot(a.body) * (R.transpose() * a.moment);
   }
 }
 
@@ -282,7 +324,7 @@ void StanceSolver::reset(const double* q_motor, const std::array<double, 4>& qua
 void StanceSolver::stance_kinematics(double z, const Vector& x, const double* q_motor,
                                      std::array<Eigen::Vector3d, 2>* sole, std::array<Eigen::Matrix3d, 2>* rot,
                                      Eigen::Vector3d* com) {
-  load_upper_body(q_motor);
+  load_upper_body(q_motor, kUpright);
   set_legs(z, x);
   for (int k = 0; k < 2; ++k) {
     const Eigen::Matrix3d& R = tree_.rot(foot_body_[k]);
@@ -293,7 +335,7 @@ void StanceSolver::stance_kinematics(double z, const Vector& x, const double* q_
 }
 
 void StanceSolver::residual(double z, const Vector& x, const double* q_motor, bool lean, Vector* r, Matrix* J) {
-  load_upper_body(q_motor);
+  load_upper_body(q_motor, kUpright);
   evaluate(z, x, lean, r, J);
 }
 
@@ -405,10 +447,10 @@ bool StanceSolver::structured_step(Vector* dx) {
   return true;
 }
 
-bool StanceSolver::newton(double z, const double* q_motor, bool lean) {
+bool StanceSolver::newton(double z, const double* q_motor, const std::array<double, 4>& quat, bool lean) {
   const StanceConfig& c = config_;
   double worst = std::numeric_limits<double>::infinity();
-  load_upper_body(q_motor);
+  load_upper_body(q_motor, quat);
   for (int it = 0; it <= c.max_iters; ++it) {
     evaluate(z, x_, lean, &r_, &J_);
     // allFinite: Eigen's maxCoeff leaves NaN's effect unspecified.
@@ -434,6 +476,8 @@ void StanceSolver::measured_dynamics(const double* q_motor, const std::array<dou
                                      Eigen::Matrix<double, 6, 1>* v_base) {
   const int nv = model_->nv;
   load_measured(q_motor, quat, Measured::kGravity);
+  // A foot's rows involve the base and its own leg's six joints only: the joint part is kept
+  // as one 6 x 6 block per foot (columns in the leg's unknowns' order).
   for (int k = 0; k < 2; ++k) {
     const int b = foot_body_[k];
     const Eigen::Vector3d p = measured_tree_.pos(b) + measured_tree_.rot(b) * sole_local_;
@@ -443,16 +487,16 @@ void StanceSolver::measured_dynamics(const double* q_motor, const std::array<dou
         jf_b_(6 * k + a, c) = jacp_[a * nv + root_dadr_ + c];
         jf_b_(6 * k + 3 + a, c) = jacr_[a * nv + root_dadr_ + c];
       }
-      for (int i = 0; i < kJoints; ++i) {
-        jf_j_(6 * k + a, i) = jacp_[a * nv + dadr_[i]];
-        jf_j_(6 * k + 3 + a, i) = jacr_[a * nv + dadr_[i]];
+      for (int m = 0; m < 6; ++m) {
+        const int dof = dadr_[leg_[6 * k + m]];
+        jf_leg_[k](a, m) = jacp_[a * nv + dof];
+        jf_leg_[k](3 + a, m) = jacr_[a * nv + dof];
       }
     }
   }
   measured_tree_.com_jacobian(jcom_.data());
   for (int a = 0; a < 3; ++a) {
     for (int c = 0; c < 6; ++c) jc_b_(a, c) = jcom_[a * nv + root_dadr_ + c];
-    for (int i = 0; i < kJoints; ++i) jc_j_(a, i) = jcom_[a * nv + dadr_[i]];
   }
   llt_.compute(jf_b_.transpose().lazyProduct(jf_b_));
   // Base rows of the static balance g = S^T tau + J_f^T f: the least-norm foot wrenches
@@ -460,17 +504,31 @@ void StanceSolver::measured_dynamics(const double* q_motor, const std::array<dou
   Eigen::Matrix<double, 6, 1> g_b;
   for (int c = 0; c < 6; ++c) g_b[c] = qfrc_[root_dadr_ + c];
   const Eigen::Matrix<double, 12, 1> f = jf_b_ * llt_.solve(g_b);
-  const Eigen::Matrix<double, kJoints, 1> tau_f = jf_j_.transpose() * f;
-  for (int i = 0; i < kJoints; ++i) tau_gravity[i] = qfrc_[dadr_[i]] - tau_f[i];
+  for (int i = 0; i < kJoints; ++i) tau_gravity[i] = qfrc_[dadr_[i]];
+  for (int k = 0; k < 2; ++k) {
+    const Eigen::Matrix<double, 6, 1> tau_f = jf_leg_[k].transpose() * f.segment<6>(6 * k);
+    for (int m = 0; m < 6; ++m) tau_gravity[leg_[6 * k + m]] -= tau_f[m];
+  }
   // Feet fixed: J_f,b v_b + J_f,j dq = 0 (least squares) -> v_b = -(J_f,b^T J_f,b)^-1 J_f,b^T J_f,j dq,
-  // and J_cc = J_c,j - J_c,b (J_f,b^T J_f,b)^-1 J_f,b^T J_f,j, its 3 x 12 left factor formed first.
+  // and J_cc = J_c,j - J_c,b (J_f,b^T J_f,b)^-1 J_f,b^T J_f,j, its 3 x 12 left factor formed first
+  // (only the leg columns change).
   if (jcc != nullptr) {
+    for (int a = 0; a < 3; ++a) {
+      for (int i = 0; i < kJoints; ++i) (*jcc)(a, i) = jcom_[a * nv + dadr_[i]];
+    }
     const Eigen::Matrix<double, 12, 3> w = jf_b_.lazyProduct(llt_.solve(jc_b_.transpose()));
-    jcc->noalias() = jc_j_ - w.transpose().lazyProduct(jf_j_);
+    for (int k = 0; k < 2; ++k) {
+      const Eigen::Matrix<double, 3, 6> d = w.middleRows<6>(6 * k).transpose().lazyProduct(jf_leg_[k]);
+      for (int m = 0; m < 6; ++m) jcc->col(leg_[6 * k + m]) -= d.col(m);
+    }
   }
   if (v_base != nullptr && dq_motor != nullptr) {
-    const Eigen::Map<const Eigen::Matrix<double, kJoints, 1>> dq(dq_motor);
-    const Eigen::Matrix<double, 12, 1> foot_motion = jf_j_ * dq;
+    Eigen::Matrix<double, 12, 1> foot_motion;
+    for (int k = 0; k < 2; ++k) {
+      Eigen::Matrix<double, 6, 1> dq_leg;
+      for (int m = 0; m < 6; ++m) dq_leg[m] = dq_motor[leg_[6 * k + m]];
+      foot_motion.segment<6>(6 * k) = jf_leg_[k] * dq_leg;
+    }
     v_base->noalias() = -llt_.solve(jf_b_.transpose() * foot_motion);
   }
 }
@@ -494,13 +552,13 @@ bool StanceSolver::solve(double z, const double* q_motor, const double* dq_motor
   } else {
     x_prev_ = x_;
     const bool lean_prev = lean_;
-    bool ok = newton(z_ref_, q_motor, lean_);
+    bool ok = newton(z_ref_, q_motor, quat, lean_);
     // Active set on the ankle: lean once the upright ankles would pass the limit, back upright
     // once the lean solution would pitch the pelvis backwards.
     const double ankle = 0.5 * (x_[2 + 4] + x_[2 + 10]);
     if (ok && ((!lean_ && ankle < c.ankle_pitch_min) || (lean_ && x_[14] < 0.0))) {
       lean_ = !lean_;
-      ok = newton(z_ref_, q_motor, lean_);
+      ok = newton(z_ref_, q_motor, quat, lean_);
     }
     for (int k = 0; ok && k < 12; ++k) ok = x_[2 + k] >= leg_lo_[k] && x_[2 + k] <= leg_hi_[k];
     if (!ok) {

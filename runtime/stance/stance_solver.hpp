@@ -21,7 +21,9 @@
 // 6x6 leg blocks and solves 3x3 for the pelvis: about a sixth of the arithmetic of the dense
 // 15x15 normal equations and their factorisation. The kinematics are RigidTree's: the upper body
 // (waist at its targets, arms as measured) is one rigid mass in the pelvis frame for a whole
-// solve, so a Newton step recomputes the two legs alone.
+// solve, so a Newton step recomputes the two legs alone. Its moment needs only the waist
+// chain posed: what hangs from the chain (torso, arms, payload) keeps, in its anchor's frame,
+// the moment the measured pose gives it.
 //
 // Balance (policy rate, through tau_ff; no 500 Hz part). Standing without stepping is an
 // inverted pendulum on the ankles: the open-loop PD at the training gains falls. tau_ff =
@@ -194,9 +196,9 @@ class StanceSolver {
   // Loads the measured pose (root at the origin) and evaluates it up to `level` (kinematics;
   // or subtree CoMs + the gravity in qfrc_), skipping what measured_tree_ already holds for it.
   void load_measured(const double* q_motor, const std::array<double, 4>& quat_wxyz, Measured level);
-  // The upper body for a solve: waist at its targets, arms from q_motor, its mass moment in
-  // the pelvis frame.
-  void load_upper_body(const double* q_motor);
+  // The upper body for a solve: waist at its targets, arms from q_motor (the measured pose
+  // with `quat_wxyz`), its mass moment in the pelvis frame.
+  void load_upper_body(const double* q_motor, const std::array<double, 4>& quat_wxyz);
   // The legs at unknowns x with the pelvis at height z; the whole-body CoM into com_.
   void set_legs(double z, const Vector& x);
   // The residual at unknowns x (the legs posed there) and, unless J is null, its Jacobian.
@@ -206,7 +208,7 @@ class StanceSolver {
   // The Newton step -J_^-1 r_ by elimination (two 6 x 6 leg blocks, then 3 x 3 for the
   // pelvis); false, nothing usable in dx, when a block is near singular.
   bool structured_step(Vector* dx);
-  bool newton(double z, const double* q_motor, bool lean);
+  bool newton(double z, const double* q_motor, const std::array<double, 4>& quat_wxyz, bool lean);
   bool can_reuse(const double* q_motor) const;
 
   const mjModel_* model_;
@@ -220,10 +222,22 @@ class StanceSolver {
   std::array<int, 2> foot_body_{};
   int root_body_ = 1, root_dadr_ = 0;
   std::array<int, 2> leg_body_{};  // first body of each leg (its subtree is the leg)
-  std::vector<int> upper_subtrees_;  // the root's other children: torso, payload
+  // The upper body: the waist joints' bodies and their ancestors (posed at the waist targets),
+  // and the parts rigid on one of them or on the pelvis given the arms.
+  struct RigidAnchor {
+    int body;
+    double mass;
+    Eigen::Vector3d moment = Eigen::Vector3d::Zero();  // sum m (c - p_anchor), anchor frame once loaded
+  };
+  struct RigidBody {
+    int body, anchor;  // anchor: index into rigid_anchors_
+  };
+  std::vector<int> waist_bodies_;
+  std::vector<RigidAnchor> rigid_anchors_;
+  std::vector<RigidBody> rigid_bodies_;
   std::array<int, 12> leg_body_of_{};  // the body each leg joint moves, unknowns' order
   std::vector<double> qpos_;  // the model's layout, read by tree_
-  double upper_mass_ = 0.0;
+  double upper_mass_ = 0.0;  // constant
   Eigen::Vector3d upper_moment_ = Eigen::Vector3d::Zero();  // sum m c, pelvis frame
   Eigen::Vector3d com_ = Eigen::Vector3d::Zero();
   std::array<double, kJoints> kp_{}, kd_{};
@@ -252,9 +266,9 @@ class StanceSolver {
   Vector r_;
   Matrix J_;
   Eigen::Matrix<double, 12, 6> jf_b_;
-  Eigen::Matrix<double, 12, kJoints> jf_j_;
+  std::array<Eigen::Matrix<double, 6, 6>, 2> jf_leg_;  // foot k's rows, its leg's joints
   Eigen::Matrix<double, 3, 6> jc_b_;
-  Eigen::Matrix<double, 3, kJoints> jc_j_, jcc_;
+  Eigen::Matrix<double, 3, kJoints> jcc_;
   Eigen::LLT<Eigen::Matrix<double, 6, 6>> llt_;
   std::array<double, kJoints> tau_g_{};
 };

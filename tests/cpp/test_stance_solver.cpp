@@ -145,6 +145,54 @@ TEST_F(StanceTest, SolutionKeepsFeetHeightAndCom) {
   EXPECT_GT(std::abs(out_ff[15]), 0.1) << "left shoulder pitch carries the arm";
 }
 
+// The CoM the solve balances is MuJoCo's at the stance pose: pelvis and legs from the
+// solution, the waist at its targets, the arms as measured (the upper body's rigid parts come
+// from the measured pose, whatever the pelvis orientation it was measured with).
+TEST_F(StanceTest, StanceComIsMujocosWithWaistTargetsAndMovedArms) {
+  StanceConfig config;
+  config.waist_targets = {0.12, -0.06, 0.25};
+  StanceSolver s(model, names, kp, kd, config);
+  std::vector<double> arms = q;
+  for (int i = 0; i < 29; ++i) {
+    const bool body = std::find(s.leg_motors().begin(), s.leg_motors().end(), i) != s.leg_motors().end() ||
+                      std::find(s.waist_motors().begin(), s.waist_motors().end(), i) != s.waist_motors().end();
+    if (!body) arms[i] += 0.3 * std::sin(1.7 * i + 0.4);
+  }
+  q = arms;
+  const Q tilted{0.9974, 0.02, 0.06, 0.03};
+  s.reset(q.data(), tilted);
+  for (int i = 0; i < 200; ++i) {
+    ASSERT_TRUE(s.solve(0.62, q.data(), dq.data(), tilted, kNoGyro, out_q.data(), out_kp.data(), out_kd.data(),
+                        out_ff.data()));
+  }
+  StanceSolver upright(model, names, kp, kd, config);
+  upright.reset(q.data(), tilted);  // the same feet and height reference
+  for (int i = 0; i < 200; ++i) ASSERT_TRUE(solve(upright, 0.62));
+  for (int k = 0; k < StanceSolver::kUnknowns; ++k) EXPECT_NEAR(s.solution()[k], upright.solution()[k], 1e-9) << k;
+
+  std::array<Eigen::Vector3d, 2> sole;
+  std::array<Eigen::Matrix3d, 2> rot;
+  Eigen::Vector3d com;
+  s.stance_kinematics(0.62, s.solution(), q.data(), &sole, &rot, &com);
+  mjData* d = mj_makeData(model);
+  const StanceSolver::Vector& x = s.solution();
+  d->qpos[0] = x[0];
+  d->qpos[1] = x[1];
+  d->qpos[2] = 0.62;
+  d->qpos[3] = std::cos(x[14] / 2);
+  d->qpos[5] = std::sin(x[14] / 2);
+  for (int i = 0; i < 29; ++i) d->qpos[s.qpos_adr()[i]] = q[i];
+  for (int k = 0; k < 12; ++k) d->qpos[s.qpos_adr()[s.leg_motors()[k]]] = x[2 + k];
+  for (int k = 0; k < 3; ++k) d->qpos[s.qpos_adr()[s.waist_motors()[k]]] = config.waist_targets[k];
+  mj_kinematics(model, d);
+  mj_comPos(model, d);
+  const int root = model->jnt_bodyid[0];
+  const Eigen::Vector3d mj_com(d->subtree_com[3 * root], d->subtree_com[3 * root + 1], d->subtree_com[3 * root + 2]);
+  mj_deleteData(d);
+  EXPECT_LT((com - mj_com).norm(), 1e-12) << "stance " << com.transpose() << ", MuJoCo " << mj_com.transpose();
+  EXPECT_LT((com.head<2>() - s.com_target()).norm(), 1e-6);
+}
+
 TEST_F(StanceTest, ResidualJacobianMatchesFiniteDifferences) {
   StanceSolver s(model, names, kp, kd, StanceConfig{});
   s.reset(q.data(), kUpright);
