@@ -98,9 +98,8 @@ StanceSolver::StanceSolver(const mjModel* model, const std::vector<std::string>&
   require(std::isfinite(c.com_offset_x) && std::abs(c.com_offset_x) < 0.1, "com_offset_x must be within 0.1 m");
   require(finite(c.waist_targets), "waist_targets must be finite");
   require(c.com_damping >= 0.0 && c.com_velocity_tau >= 0.0, "com_damping and com_velocity_tau must be >= 0");
-  require(c.max_iters >= 1 && c.tolerance > 0.0 && c.accept_tolerance >= c.tolerance && c.max_step > 0.0 &&
-              c.step_tolerance >= 0.0 && c.step_tolerance < c.max_step,
-          "need max_iters >= 1, 0 < tolerance <= accept_tolerance, max_step > 0, 0 <= step_tolerance < max_step");
+  require(c.max_iters >= 1 && c.tolerance > 0.0 && c.accept_tolerance >= c.tolerance && c.max_step > 0.0,
+          "need max_iters >= 1, 0 < tolerance <= accept_tolerance, max_step > 0");
 
   require(model_->njnt > 0 && model_->jnt_type[0] == mjJNT_FREE, "model has no free root joint");
   root_body_ = tree_.root();
@@ -452,10 +451,11 @@ bool StanceSolver::newton(double z, const double* q_motor, const std::array<doub
   double worst = std::numeric_limits<double>::infinity();
   load_upper_body(q_motor, quat);
   for (int it = 0; it <= c.max_iters; ++it) {
-    evaluate(z, x_, lean, &r_, &J_);
+    evaluate(z, x_, lean, &r_, nullptr);
     // allFinite: Eigen's maxCoeff leaves NaN's effect unspecified.
     worst = r_.allFinite() ? r_.cwiseAbs().maxCoeff() : std::numeric_limits<double>::quiet_NaN();
     if (!std::isfinite(worst) || worst < c.tolerance || it == c.max_iters) break;
+    jacobian(lean, &J_);  // at the pose evaluate() set, only when a step follows
     Vector dx;
     // A near-singular leg block (a knee within ~1e-6 rad of straight, which the bent warm start
     // and the height range keep away from) or pelvis system: no step, the solve fails.
@@ -464,8 +464,6 @@ bool StanceSolver::newton(double z, const double* q_motor, const std::array<doub
     if (biggest > c.max_step) dx *= c.max_step / biggest;
     x_ += dx;
     ++stats_.iterations;
-    // Converged by the step: `worst`, the residual before it, bounds what remains.
-    if (biggest < c.step_tolerance && worst < c.accept_tolerance) break;
   }
   stats_.residual = worst;
   return std::isfinite(worst) && worst < c.accept_tolerance;

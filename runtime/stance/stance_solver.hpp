@@ -102,12 +102,11 @@ struct StanceConfig {
   // legs moved more than this since the last solve: the solution depends on the legs' unknowns
   // and on the rest of the body only through its CoM (5 mrad of arm motion moves it < 1 mm).
   double reuse_tolerance = 0.005;  // rad (0 = solve every call)
-  int max_iters = 10;            // Newton iterations per call (2-4 used when tracking)
-  double tolerance = 1e-9;       // m / rad: max residual to stop iterating
-  // Also stop, without evaluating the residual again, after a step this small (max |dx|) from
-  // an acceptable residual: near the solution Newton squares the error, so ~|dx|^2 remains,
-  // and a tracking solve (2 steps) saves one of its 3 kinematics + Jacobian evaluations.
-  double step_tolerance = 1e-5;  // rad (m); 0 = always evaluate
+  int max_iters = 10;            // Newton steps per call (1 when tracking, 2-4 on a height ramp)
+  // Stop once max |r| is below this: 5 um at the feet and CoM, 5 urad, a thousandth of what
+  // the joint PD tracks. From the previous solution one Newton step lands below it when
+  // tracking (the error squares: ~1e-6 after arm motion of 0.03 rad a call).
+  double tolerance = 5e-6;       // m / rad
   double accept_tolerance = 1e-5;  // m / rad: max residual for a solution to be used
   double max_step = 0.2;         // rad (m): largest change of one unknown per iteration
 };

@@ -237,7 +237,7 @@ TEST_F(StanceTest, StraightKneesAtEntryStillSquat) {
   StanceSolver::Vector r;
   StanceSolver::Matrix J;
   t.residual(t.height_reference(), t.solution(), q.data(), t.lean(), &r, &J);
-  EXPECT_LT(r.cwiseAbs().maxCoeff(), 1e-8);
+  EXPECT_LT(r.cwiseAbs().maxCoeff(), t.config().tolerance);
   // The feet are recorded from another pose (a wider gap), so the bend differs a little.
   for (int k : {3, 9}) {
     EXPECT_GT(t.solution()[2 + k], 0.5) << "knee " << k;
@@ -388,9 +388,9 @@ TEST_F(StanceTest, MeasuredGravityIsThePosesOwnWhateverRanBefore) {
   for (double t : tau) EXPECT_EQ(t, 7.0) << "nothing written on bad input";
 }
 
-// Tracking moving arms, each solve stops after a small step without evaluating it: the
-// solution it keeps still meets the feet, CoM and pitch rows to far below a micrometre.
-TEST_F(StanceTest, AStopAfterASmallStepStillMeetsTheSystem) {
+// Tracking moving arms, a solve takes one Newton step from the last solution: the solution it
+// keeps meets the feet, CoM and pitch rows to the tolerance.
+TEST_F(StanceTest, TrackingTakesOneStepAndMeetsTheTolerance) {
   StanceSolver s(model, names, kp, kd, StanceConfig{});
   s.reset(q.data(), kUpright);
   settle(s, 0.62);
@@ -401,10 +401,10 @@ TEST_F(StanceTest, AStopAfterASmallStepStillMeetsTheSystem) {
     for (int i = 15; i < 29; ++i) q[i] = robot.default_pose()[i] + 0.3 * std::sin(0.1 * k + i);  // ~0.03 rad a call
     ASSERT_TRUE(solve(s, 0.62)) << k;
     s.residual(s.height_reference(), s.solution(), q.data(), s.lean(), &r, &J);
-    EXPECT_LT(r.cwiseAbs().maxCoeff(), 1e-8) << "call " << k;
+    EXPECT_LT(r.cwiseAbs().maxCoeff(), s.config().tolerance) << "call " << k;
   }
   const double per_call = double(s.stats().iterations - iterations) / double(s.stats().calls - calls);
-  EXPECT_LE(per_call, 2.5) << "Newton steps per tracking call";
+  EXPECT_LE(per_call, 1.1) << "Newton steps per tracking call";
 }
 
 TEST_F(StanceTest, HeightIsClampedAndRateLimited) {
