@@ -20,6 +20,7 @@ BoxQp::Status BoxQp::solve(const Matrix& H, const Vector& g, const Vector& lb, c
     x_[i] = std::clamp(0.0, lb[i], ub[i]);
     state_[i] = (lb[i] == ub[i] || (x_[i] == lb[i] && lb[i] > 0.0)) ? -1 : (x_[i] == ub[i] && ub[i] < 0.0 ? 1 : 0);
   }
+  double h_max = -1.0, g_max = 0.0;  // the problem's scales, found at the first multiplier test
   const int max_iterations = 10 * n + 20;
   for (iterations_ = 1; iterations_ <= max_iterations; ++iterations_) {
     // Minimiser over the free variables with the others fixed.
@@ -107,7 +108,10 @@ BoxQp::Status BoxQp::solve(const Matrix& H, const Vector& g, const Vector& lb, c
     // Relative to the gradient's scale at the current point (not the box width, which is
     // ~1e10 for an unlimited joint).
     int release = -1;
-    const double h_max = H.cwiseAbs().maxCoeff(), g_max = g.cwiseAbs().maxCoeff();
+    if (h_max < 0.0) {
+      h_max = H.cwiseAbs().maxCoeff();
+      g_max = g.cwiseAbs().maxCoeff();
+    }
     double worst = 1e-13 * (1.0 + g_max + h_max * x_.cwiseAbs().maxCoeff());
     for (int i = 0; i < n; ++i) {
       if (state_[i] == 0 || lb[i] == ub[i]) continue;

@@ -56,7 +56,7 @@ class RigidTree {
   void set_root(const Eigen::Vector3d& p, const Eigen::Matrix3d& R);
   // Bodies of b's subtree, from the current pose of b's parent.
   void forward_subtree(int b, const double* qpos);
-  // Body b alone, from the current pose of its parent.
+  // Body b alone (below the root), from the current pose of its parent.
   void forward_body(int b, const double* qpos);
   // Subtree centres of mass of b's subtree (every body of it), from the current poses.
   void subtree_com(int b);
@@ -98,7 +98,7 @@ class RigidTree {
     Eigen::Vector3d pos = Eigen::Vector3d::Zero(), ipos = Eigen::Vector3d::Zero(), jnt_pos = Eigen::Vector3d::Zero();
     // A hinge body's rotation in its parent, rot Rot(axis, q) = P + cos q C + sin q S
     // (Rodrigues, with B = rot, P = B a a^T, C = B - P, S = B [a]x), and B a, B jnt_pos: a pose costs
-    // one sincos and two 3x3 products per body.
+    // one sincos and two 3x3 products per body (a coordinate-axis hinge: one sincos, 12 products).
     Eigen::Vector3d axis_local = Eigen::Vector3d::Zero(), anchor_local = Eigen::Vector3d::Zero();
     Eigen::Matrix3d rot = Eigen::Matrix3d::Identity(), rot_p = Eigen::Matrix3d::Zero(),
                     rot_c = Eigen::Matrix3d::Zero(), rot_s = Eigen::Matrix3d::Zero();

@@ -15,7 +15,6 @@ namespace {
 // moment in the pelvis frame does not depend on it).
 constexpr std::array<double, 4> kUpright{1.0, 0.0, 0.0, 0.0};
 
-
 bool finite(const double* v, int n) {
   for (int i = 0; i < n; ++i) {
     if (!std::isfinite(v[i])) return false;
@@ -243,7 +242,8 @@ void StanceSolver::load_measured(const double* q_motor, const std::array<double,
 
 void StanceSolver::load_upper_body(const double* q_motor, const std::array<double, 4>& quat) {
   load_measured(q_motor, quat, Measured::kKinematics);
-  // Each rigid part's mass moment about its anchor, in the anchor's frame, as measured.
+  // Each rigid part's mass moment about its anchor in the measured pose (world frame there;
+  // turned into the anchor's frame below).
   for (RigidAnchor& a : rigid_anchors_) a.moment.setZero();
   for (const RigidBody& rb : rigid_bodies_) {
     const int a = rigid_anchors_[rb.anchor].body;

@@ -168,7 +168,9 @@ class StanceSolver {
   const Vector& solution() const { return x_; }  // pelvis x, y (stance frame), legs, pitch
   bool lean() const { return lean_; }
   // Residual and Jacobian of the kinematic system at unknowns `x`, height z, arms from
-  // `q_motor`, with the active row `lean`.
+  // `q_motor`, with the active row `lean`. This and stance_kinematics() load q_motor as the
+  // measured pose with the pelvis upright (a later solve() with another orientation poses it
+  // again).
   void residual(double z, const Vector& x, const double* q_motor, bool lean, Vector* r, Matrix* J);
   // World (stance-frame) sole-centre position and foot rotation of foot k (0 left) and the
   // CoM at unknowns x (FK on the private data).
@@ -226,7 +228,7 @@ class StanceSolver {
   struct RigidAnchor {
     int body;
     double mass;
-    Eigen::Vector3d moment = Eigen::Vector3d::Zero();  // sum m (c - p_anchor), anchor frame once loaded
+    Eigen::Vector3d moment = Eigen::Vector3d::Zero();  // sum m (c - p_anchor), measured frame
   };
   struct RigidBody {
     int body, anchor;  // anchor: index into rigid_anchors_

@@ -110,7 +110,8 @@ TEST_F(StanceTest, SolutionKeepsFeetHeightAndCom) {
     EXPECT_NEAR(gap.head<2>().norm(), entry_gap.head<2>().norm(), 1e-3);
     EXPECT_NEAR(std::remainder(std::atan2(gap[1], gap[0]) - yaw_l - std::atan2(entry_gap[1], entry_gap[0]) + entry_yaw[0],
                                2 * M_PI), 0.0, 1e-3 / gap.norm());
-    EXPECT_NEAR(std::remainder(yaw_l - yaw_r - entry_yaw[0] + entry_yaw[1], 2 * M_PI), 0.0, 1e-6);
+    // Each foot's yaw row holds to the solver's tolerance.
+    EXPECT_NEAR(std::remainder(yaw_l - yaw_r - entry_yaw[0] + entry_yaw[1], 2 * M_PI), 0.0, 2 * s.config().tolerance);
     // Pelvis height: by construction z above the soles, and what pelvis_height() measures on
     // the solution's joints with the solution's pelvis orientation.
     const double pitch = s.solution()[14];
@@ -190,7 +191,7 @@ TEST_F(StanceTest, StanceComIsMujocosWithWaistTargetsAndMovedArms) {
   const Eigen::Vector3d mj_com(d->subtree_com[3 * root], d->subtree_com[3 * root + 1], d->subtree_com[3 * root + 2]);
   mj_deleteData(d);
   EXPECT_LT((com - mj_com).norm(), 1e-12) << "stance " << com.transpose() << ", MuJoCo " << mj_com.transpose();
-  EXPECT_LT((com.head<2>() - s.com_target()).norm(), 1e-6);
+  EXPECT_LT((com.head<2>() - s.com_target()).norm(), std::sqrt(2.0) * config.tolerance);  // two rows
 }
 
 TEST_F(StanceTest, ResidualJacobianMatchesFiniteDifferences) {
