@@ -446,10 +446,9 @@ bool StanceSolver::structured_step(Vector* dx) {
   return true;
 }
 
-bool StanceSolver::newton(double z, const double* q_motor, const std::array<double, 4>& quat, bool lean) {
+bool StanceSolver::newton(double z, bool lean) {
   const StanceConfig& c = config_;
   double worst = std::numeric_limits<double>::infinity();
-  load_upper_body(q_motor, quat);
   for (int it = 0; it <= c.max_iters; ++it) {
     evaluate(z, x_, lean, &r_, nullptr);
     // allFinite: Eigen's maxCoeff leaves NaN's effect unspecified.
@@ -550,13 +549,14 @@ bool StanceSolver::solve(double z, const double* q_motor, const double* dq_motor
   } else {
     x_prev_ = x_;
     const bool lean_prev = lean_;
-    bool ok = newton(z_ref_, q_motor, quat, lean_);
+    load_upper_body(q_motor, quat);  // once for both active sets
+    bool ok = newton(z_ref_, lean_);
     // Active set on the ankle: lean once the upright ankles would pass the limit, back upright
     // once the lean solution would pitch the pelvis backwards.
     const double ankle = 0.5 * (x_[2 + 4] + x_[2 + 10]);
     if (ok && ((!lean_ && ankle < c.ankle_pitch_min) || (lean_ && x_[14] < 0.0))) {
       lean_ = !lean_;
-      ok = newton(z_ref_, q_motor, quat, lean_);
+      ok = newton(z_ref_, lean_);
     }
     for (int k = 0; ok && k < 12; ++k) ok = x_[2 + k] >= leg_lo_[k] && x_[2 + k] <= leg_hi_[k];
     if (!ok) {

@@ -209,7 +209,8 @@ class StanceSolver {
   // The Newton step -J_^-1 r_ by elimination (two 6 x 6 leg blocks, then 3 x 3 for the
   // pelvis); false, nothing usable in dx, when a block is near singular.
   bool structured_step(Vector* dx);
-  bool newton(double z, const double* q_motor, const std::array<double, 4>& quat_wxyz, bool lean);
+  // Newton from x_ with the upper body load_upper_body() last loaded.
+  bool newton(double z, bool lean);
   bool can_reuse(const double* q_motor) const;
 
   const mjModel_* model_;
